@@ -1,0 +1,1 @@
+"""Flatland-PPL: goals, planning and Bayesian inverse planning in Flatland."""

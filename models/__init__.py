@@ -1,0 +1,1 @@
+"""NumPyro model files (priors over goals, strengths and relationships)."""

@@ -1,0 +1,288 @@
+"""The Flatland simulator: a pymunk world behind a functional face.
+
+``reset(scene) -> WorldState`` and ``step(scene, state, actions, strengths) -> (WorldState, Frames)`` are
+pure: the result depends only on the arguments. A :class:`Simulator` is the fast live form used by
+planners (``restore`` a state, ``advance`` decision steps, read it back); the pymunk ``Space`` never leaves
+this module.
+
+Exactness. A :class:`WorldState` is taken at a decision boundary and holds everything the future depends
+on: positions, velocities, angles, angular velocities and attachments. At every decision boundary the
+simulator clears pymunk's contact cache and re-creates the grab joints, so the solver's warm-start
+impulses never carry across a boundary; within a decision step contacts persist as usual. Restoring a
+state therefore reproduces the original continuation bit for bit (tested), the cost of a restore is a few
+microseconds (no unpickling, no rebuilding of walls), and a state read back from a stimulus file is as
+exact as the one that produced it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from typing import NamedTuple, Sequence
+
+import numpy as np
+import pymunk
+from pymunk._chipmunk import lib as _cp
+
+from .actions import DIRECTIONS, N_ACTIONS, Action
+from .params import DEFAULT_PARAMS, PhysicsParams
+from .scene import SceneSpec, validate_scene
+
+NO_ATTACHMENT = -1
+_JOINT_ERROR_BIAS = 1e-6  # fraction of a grab joint's length error left after 1 s: a grab pulls the pair together
+
+
+class WorldState(NamedTuple):
+    """The world at a decision boundary. n = number of entities, m = number of agents."""
+
+    positions: np.ndarray  # (n, 2) float64
+    velocities: np.ndarray  # (n, 2) float64
+    angles: np.ndarray  # (n,) float64
+    angular_velocities: np.ndarray  # (n,) float64
+    attached: np.ndarray  # (m,) int64: entity index each agent holds, or -1
+
+
+class Frames(NamedTuple):
+    """Recorded frames, with a leading frame axis F on every field of :class:`WorldState`."""
+
+    positions: np.ndarray  # (F, n, 2)
+    velocities: np.ndarray  # (F, n, 2)
+    angles: np.ndarray  # (F, n)
+    angular_velocities: np.ndarray  # (F, n)
+    attached: np.ndarray  # (F, m)
+
+    def state(self, frame: int) -> WorldState:
+        """The world state recorded at ``frame``."""
+        return _frozen_state(*(np.array(field[frame]) for field in self))
+
+    @staticmethod
+    def concatenate(parts: Sequence["Frames"]) -> "Frames":
+        return Frames(*(np.concatenate([p[k] for p in parts]) for k in range(len(Frames._fields))))
+
+
+def _frozen_state(positions, velocities, angles, angular_velocities, attached) -> WorldState:
+    out = WorldState(
+        np.asarray(positions, dtype=np.float64),
+        np.asarray(velocities, dtype=np.float64),
+        np.asarray(angles, dtype=np.float64),
+        np.asarray(angular_velocities, dtype=np.float64),
+        np.asarray(attached, dtype=np.int64),
+    )
+    for arr in out:
+        arr.setflags(write=False)
+    return out
+
+
+class Simulator:
+    """A live world for one scene. Not thread-safe; use one per thread or process.
+
+    ``restore(state)`` then ``advance(actions, strengths)`` is the exact transition of :func:`step`.
+    """
+
+    def __init__(self, scene: SceneSpec, params: PhysicsParams = DEFAULT_PARAMS):
+        validate_scene(scene)
+        self.scene = scene
+        self.params = params
+        self.agent_indices = scene.agent_indices
+        self._radii = np.array([e.radius for e in scene.entities])
+        space = pymunk.Space(threaded=False)
+        space.damping = params.damping
+        space.iterations = 10
+        for wall in scene.all_walls():
+            seg = pymunk.Segment(space.static_body, wall.start, wall.end, params.wall_radius)
+            seg.elasticity = params.elasticity
+            seg.friction = params.friction
+            space.add(seg)
+        self._n_static_shapes = len(space.shapes)
+        self._bodies: list[pymunk.Body] = []
+        self._shapes: list[pymunk.Circle] = []
+        for ent in scene.entities:
+            body = pymunk.Body(ent.mass, pymunk.moment_for_circle(ent.mass, 0.0, ent.radius))
+            body.position = ent.position
+            body.velocity = ent.velocity
+            shape = pymunk.Circle(body, ent.radius)
+            shape.elasticity = params.elasticity
+            shape.friction = params.friction
+            space.add(body)
+            self._bodies.append(body)
+            self._shapes.append(shape)
+        space.add(*self._shapes)
+        self._space = space
+        self._masses = np.array([b.mass for b in self._bodies])
+        self._attached = np.full(len(self.agent_indices), NO_ATTACHMENT, dtype=np.int64)
+        self._joints: list[pymunk.Constraint | None] = [None] * len(self.agent_indices)
+
+    # -- state in and out -------------------------------------------------------------------------------------
+
+    def restore(self, state: WorldState) -> None:
+        """Put the world exactly in ``state``."""
+        for body, p, v, a, w in zip(self._bodies, state.positions.tolist(), state.velocities.tolist(),
+                                    state.angles.tolist(), state.angular_velocities.tolist()):
+            body.position = p
+            body.velocity = v
+            body.angle = a
+            body.angular_velocity = w
+        self._attached = np.array(state.attached, dtype=np.int64)
+        self._boundary()
+
+    def snapshot(self) -> WorldState:
+        """The current state (valid at a decision boundary, i.e. between calls to ``advance``)."""
+        return _frozen_state(*self._read())
+
+    def positions(self) -> np.ndarray:
+        """Entity positions, shape (n, 2); cheaper than a full snapshot."""
+        return np.array([tuple(b.position) for b in self._bodies])
+
+    def velocities(self) -> np.ndarray:
+        """Entity velocities, shape (n, 2)."""
+        return np.array([tuple(b.velocity) for b in self._bodies])
+
+    @property
+    def attached(self) -> np.ndarray:
+        """Entity index held by each agent (-1 for none), shape (m,)."""
+        return self._attached.copy()
+
+    def _read(self):
+        bodies = self._bodies
+        return (
+            [tuple(b.position) for b in bodies],
+            [tuple(b.velocity) for b in bodies],
+            [b.angle for b in bodies],
+            [b.angular_velocity for b in bodies],
+            self._attached.copy(),
+        )
+
+    def _boundary(self) -> None:
+        """Decision boundary: drop contact cache and joint impulses; rebuild joints from ``_attached``."""
+        space = self._space
+        for joint in self._joints:
+            if joint is not None:
+                space.remove(joint)
+        space.remove(*self._shapes)
+        _cp.cpSpaceSetShapeIDCounter(space._space, self._n_static_shapes)
+        _cp.cpSpaceSetTimestamp(space._space, 0)
+        space.add(*self._shapes)
+        self._joints = [None] * len(self.agent_indices)
+        for k, target in enumerate(self._attached.tolist()):
+            if target != NO_ATTACHMENT:
+                self._attach(k, target)
+
+    def _attach(self, agent_slot: int, target: int) -> None:
+        i = self.agent_indices[agent_slot]
+        joint = pymunk.PinJoint(self._bodies[i], self._bodies[target])
+        joint.distance = float(self._radii[i] + self._radii[target] + self.params.grab_gap)
+        joint.collide_bodies = True
+        joint.error_bias = _JOINT_ERROR_BIAS
+        self._space.add(joint)
+        self._joints[agent_slot] = joint
+        self._attached[agent_slot] = target
+
+    # -- dynamics ---------------------------------------------------------------------------------------------
+
+    def grab_target(self, agent_slot: int) -> int:
+        """The entity agent ``agent_slot`` would grab now (nearest within reach), or -1."""
+        i = self.agent_indices[agent_slot]
+        pos = self.positions()
+        gaps = np.linalg.norm(pos - pos[i], axis=1) - self._radii - self._radii[i]
+        gaps[i] = np.inf
+        j = int(np.argmin(gaps))
+        return j if gaps[j] <= self.params.grab_reach else NO_ATTACHMENT
+
+    def advance(self, actions: Sequence[int], strengths: Sequence[float], *, record: bool = False) -> Frames | None:
+        """Hold each agent's action for one decision step; return the recorded frames if ``record``."""
+        params = self.params
+        m = len(self.agent_indices)
+        if len(actions) != m or len(strengths) != m:
+            raise ValueError(f"expected {m} actions and {m} strengths, got {len(actions)} and {len(strengths)}")
+        self._boundary()
+        forces: list[tuple[float, float] | None] = []
+        brakes: list[tuple[int, float]] = []
+        for k, (a, f) in enumerate(zip(actions, strengths)):
+            a = int(a)
+            if not 0 <= a < N_ACTIONS:
+                raise ValueError(f"action {a} of agent {k} is outside 0..{N_ACTIONS - 1}")
+            if a < 8:
+                forces.append((float(f * DIRECTIONS[a, 0]), float(f * DIRECTIONS[a, 1])))
+                continue
+            forces.append(None)
+            if a == Action.STOP:
+                brakes.append((k, float(f)))
+            elif a == Action.GRAB and self._attached[k] == NO_ATTACHMENT:
+                target = self.grab_target(k)
+                if target != NO_ATTACHMENT:
+                    self._attach(k, target)
+            elif a == Action.RELEASE and self._joints[k] is not None:
+                self._space.remove(self._joints[k])
+                self._joints[k] = None
+                self._attached[k] = NO_ATTACHMENT
+        pushed = [(self._bodies[self.agent_indices[k]], f) for k, f in enumerate(forces) if f is not None]
+        braked = [(self._bodies[self.agent_indices[k]], f, self._masses[self.agent_indices[k]]) for k, f in brakes]
+        frames = [] if record else None
+        dt = params.dt
+        space = self._space
+        for s in range(params.steps_per_frame * params.frames_per_decision):
+            for body, force in pushed:
+                body.force = force
+            for body, f, mass in braked:
+                vx, vy = body.velocity
+                speed = math.hypot(vx, vy)
+                if speed > 0.0:
+                    mag = min(f, mass * speed / dt) / speed
+                    body.force = (-mag * vx, -mag * vy)
+            space.step(dt)
+            if record and (s + 1) % params.steps_per_frame == 0:
+                frames.append(self._read())
+        if not record:
+            return None
+        return Frames(*(np.array([fr[k] for fr in frames]) for k in range(5)))
+
+
+# -- the functional face ---------------------------------------------------------------------------------------
+
+_CACHE: "OrderedDict[tuple, Simulator]" = OrderedDict()
+_CACHE_SIZE = 32
+
+
+def simulator(scene: SceneSpec, params: PhysicsParams = DEFAULT_PARAMS) -> Simulator:
+    """A cached :class:`Simulator` for ``scene`` (results never depend on the cache: restore is exact)."""
+    key = (scene, params)
+    sim = _CACHE.get(key)
+    if sim is None:
+        sim = Simulator(scene, params)
+        _CACHE[key] = sim
+        if len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    return sim
+
+
+def reset(scene: SceneSpec, params: PhysicsParams = DEFAULT_PARAMS) -> WorldState:
+    """The initial state of ``scene``: its entities' positions and velocities, no rotation, nothing held."""
+    validate_scene(scene)
+    n = len(scene.entities)
+    return _frozen_state(
+        [e.position for e in scene.entities],
+        [e.velocity for e in scene.entities],
+        np.zeros(n),
+        np.zeros(n),
+        np.full(len(scene.agent_indices), NO_ATTACHMENT),
+    )
+
+
+def step(scene: SceneSpec, state: WorldState, actions: Sequence[int], strengths: Sequence[float], *,
+         params: PhysicsParams = DEFAULT_PARAMS) -> tuple[WorldState, Frames]:
+    """One decision step from ``state``: the next state and the frames recorded along the way."""
+    sim = simulator(scene, params)
+    sim.restore(state)
+    frames = sim.advance(actions, strengths, record=True)
+    return sim.snapshot(), frames
+
+
+def rollout(scene: SceneSpec, actions: np.ndarray, strengths: Sequence[float], *,
+            state: WorldState | None = None, params: PhysicsParams = DEFAULT_PARAMS) -> Frames:
+    """Frames of a whole action sequence, shape of ``actions``: (n_decisions, m)."""
+    actions = np.asarray(actions, dtype=np.int64)
+    sim = simulator(scene, params)
+    sim.restore(reset(scene, params) if state is None else state)
+    return Frames.concatenate([sim.advance(a, strengths, record=True) for a in actions])
