@@ -179,6 +179,15 @@ class Simulator:
 
     # -- dynamics ---------------------------------------------------------------------------------------------
 
+    def _carried(self, agent_slot: int) -> list[tuple[pymunk.Body, float]]:
+        """The bodies an agent's force acts on and their shares: itself, plus what it holds."""
+        i = self.agent_indices[agent_slot]
+        held = int(self._attached[agent_slot])
+        if held == NO_ATTACHMENT:
+            return [(self._bodies[i], 1.0)]
+        total = self._masses[i] + self._masses[held]
+        return [(self._bodies[i], self._masses[i] / total), (self._bodies[held], self._masses[held] / total)]
+
     def grab_target(self, agent_slot: int) -> int:
         """The entity agent ``agent_slot`` would grab now (nearest within reach), or -1."""
         i = self.agent_indices[agent_slot]
@@ -215,20 +224,29 @@ class Simulator:
                 self._space.remove(self._joints[k])
                 self._joints[k] = None
                 self._attached[k] = NO_ATTACHMENT
-        pushed = [(self._bodies[self.agent_indices[k]], f) for k, f in enumerate(forces) if f is not None]
-        braked = [(self._bodies[self.agent_indices[k]], f, self._masses[self.agent_indices[k]]) for k, f in brakes]
+        # A held entity moves with its holder: the push (or brake) is shared in proportion to mass, so the pair
+        # accelerates as one body of the summed mass instead of swinging on the joint.
+        pushed: dict[pymunk.Body, list[float]] = {}  # pymunk zeroes forces after each step
+        for k, f in enumerate(forces):
+            if f is not None:
+                for body, share in self._carried(k):
+                    acc = pushed.setdefault(body, [0.0, 0.0])
+                    acc[0] += f[0] * share
+                    acc[1] += f[1] * share
+        braked = [(body, f * share, body.mass) for k, f in brakes for body, share in self._carried(k)]
         frames = [] if record else None
         dt = params.dt
         space = self._space
         for s in range(params.steps_per_frame * params.frames_per_decision):
-            for body, force in pushed:
-                body.force = force
+            for body, (fx, fy) in pushed.items():
+                body.force = (fx, fy)
             for body, f, mass in braked:
                 vx, vy = body.velocity
                 speed = math.hypot(vx, vy)
                 if speed > 0.0:
                     mag = min(f, mass * speed / dt) / speed
-                    body.force = (-mag * vx, -mag * vy)
+                    fx, fy = body.force
+                    body.force = (fx - mag * vx, fy - mag * vy)
             space.step(dt)
             if record and (s + 1) % params.steps_per_frame == 0:
                 frames.append(self._read())
