@@ -160,6 +160,32 @@ def cmd_render(args) -> int:
     return 0
 
 
+# -- generate --------------------------------------------------------------------------------------------------
+
+def _add_generate(sub) -> None:
+    p = sub.add_parser("generate", help="generate stimuli with planning agents and ground truth (resumable)")
+    p.add_argument("--n", type=_positive(int), required=True, help="number of stimuli")
+    p.add_argument("--seed", type=int, default=0, help="run seed; stimulus i uses SeedSequence([seed, i])")
+    p.add_argument("--out", type=Path, required=True, help="output folder (stim_00000.npz ..., manifest.csv)")
+    p.add_argument("--workers", type=_positive(int), default=None, help="processes (default: every core)")
+    p.add_argument("--duration", type=_positive(float), default=10.0, help="seconds per stimulus (default 10)")
+    p.add_argument("--layouts", default=None, help="comma-separated layout names (default: all)")
+    p.add_argument("--simulations", type=_positive(int), default=100, help="MCTS simulations per decision")
+    p.add_argument("--reachable-only", action="store_true", help="only sample goals the rooms let agents reach")
+    p.set_defaults(run=cmd_generate)
+
+
+def cmd_generate(args) -> int:
+    from .generate import GeneratorConfig, generate
+
+    kwargs = {"duration": args.duration, "n_simulations": args.simulations, "require_reachable": args.reachable_only}
+    if args.layouts:
+        kwargs["layouts"] = tuple(x.strip() for x in args.layouts.split(",") if x.strip())
+    manifest = generate(args.out, n=args.n, seed=args.seed, config=GeneratorConfig(**kwargs), workers=args.workers)
+    print(f"wrote {args.n} stimuli and {manifest}")
+    return 0
+
+
 # -- layouts, demo -----------------------------------------------------------------------------------------------
 
 def _add_layouts(sub) -> None:
@@ -200,7 +226,7 @@ def cmd_demo(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flatland", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (_add_simulate, _add_render, _add_layouts, _add_demo):
+    for add in (_add_simulate, _add_render, _add_generate, _add_layouts, _add_demo):
         add(sub)
     return parser
 

@@ -118,10 +118,10 @@ class Potential:
             d += math.dist(p, positions[self.key]) - math.dist(p, self._key_origin)
             return cost - HINDER_PULL * max(0.0, d - self.geo.radii[self.actor] - self.geo.radii[self.key])
         goal = obj.goal
-        if goal.achieved(self.scene, np.asarray(positions)) and attached[self.slot[self.actor]] == -1:
-            return 0.0
         i, x = self.actor, self.mover
         held = attached[self.slot[i]]
+        if goal.achieved(self.scene, np.asarray(positions)):
+            return 0.0 if held == -1 else -RELEASE_COST
         cost = 0.0
         if x != i:
             if held != x:
