@@ -4,9 +4,11 @@ and hinderers hinder?
 1. Neutral: over N generated scenes with alpha = 0, reachable goals and no conflict (both agents wanting the
    one object on different landmarks, where at most one can succeed, is resampled), the fraction of agents whose personal
    goal holds at some frame within the duration.
-2. Social: over M scenes, agent 1 (purple) pursues its goal; agent 0 (orange) is neutral, a helper
-   (alpha_01 = +1) or a hinderer (alpha_01 = -1) in the *same* scene with the same seed. We report how often
-   and how fast purple's goal succeeds in each condition.
+2. Social: over M scenes, agent 1 (purple) pursues its goal; agent 0 (orange) is idle (the scene without
+   help), neutral (pursuing its own goal), a helper (alpha_01 = +1) or a hinderer (alpha_01 = -1; social agents have no personal goal term, as
+   in the generator) in the *same* scene with the same seeds (one random stream per agent). We report how
+   often and how fast purple's goal succeeds in each condition, and the paired fractions of scenes where help
+   made it succeed no later than without help, and hindering no sooner.
 
 Writes benchmarks/results/behaviour.json and prints a Markdown table. Usage:
     .venv/bin/python benchmarks/behaviour.py --neutral 50 --social 30 --workers 2
@@ -51,8 +53,8 @@ def social_job(index):
     out = {}
     rng = stimulus_seed(2000, index)
     scene, minds = sample_setup(rng, CONFIG)
-    for name, alpha in (("neutral", 0.0), ("help", 1.0), ("hinder", -1.0)):
-        helper = AgentMind(minds[0].goal, minds[0].strength, (0.0, alpha))
+    for name, alpha, own in (("idle", 0.0, 0.0), ("neutral", 0.0, 1.0), ("help", 1.0, 0.0), ("hinder", -1.0, 0.0)):
+        helper = AgentMind(minds[0].goal, minds[0].strength, (0.0, alpha), own_weight=own)
         ep = run_episode(scene, (helper, minds[1]), stimulus_seed(3000, index), n_decisions=CONFIG.n_decisions,
                          config=CONFIG.planner())
         out[name] = int(ep.success_frame[1])
@@ -67,12 +69,12 @@ def main(args):
         social = pool.map(social_job, range(args.social))
     succ = np.array(neutral) >= 0
     result = {"neutral": {"n_agents": int(succ.size), "success_rate": float(succ.mean())}, "social": {}}
-    for cond in ("neutral", "help", "hinder"):
+    for cond in ("idle", "neutral", "help", "hinder"):
         frames = np.array([s[cond] for s in social])
         ok = frames >= 0
         result["social"][cond] = {"n": int(len(frames)), "success_rate": float(ok.mean()),
                                   "mean_success_seconds": float(frames[ok].mean() / 30.0) if ok.any() else None}
-    paired = np.array([[s["neutral"], s["help"], s["hinder"]] for s in social])
+    paired = np.array([[s["idle"], s["help"], s["hinder"]] for s in social])
     big = 10 ** 6
     t = np.where(paired < 0, big, paired)
     result["social"]["help_sooner_or_same_fraction"] = float(np.mean(t[:, 1] <= t[:, 0]))

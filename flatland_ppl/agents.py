@@ -32,17 +32,18 @@ def run_episode(scene: SceneSpec, minds: tuple[AgentMind, ...], rng_key: np.rand
     world = Simulator(scene)
     world.restore(reset(scene))
     strengths = [m.strength for m in minds]
+    agent_keys = rng_key.spawn(len(agents))  # one stream per agent: an agent's draws do not depend on the other's
     frames, actions, chosen, subgoals, labels = [], [], [], [], None
     transitions = 0
     for _ in range(n_decisions):
         state = world.snapshot()
         acts, picks, subs = [], [], []
-        results = [plan(scene, state, k, minds, rng_key, config=config) for k in range(len(agents))]
-        for r in results:
-            a, k = sample_action(r, rng_key)
+        results = [plan(scene, state, k, minds, agent_keys[k], config=config) for k in range(len(agents))]
+        for r, key in zip(results, agent_keys):
+            a, k = sample_action(r, key)
             acts.append(a)
             picks.append(k)
-            subs.append(r.subgoals[k])
+            subs.append(r.subgoals[k] if k >= 0 else "idle")
             transitions += r.n_transitions
         if labels is None:
             labels = tuple(tuple(o.label(scene, agents[k]) for o in r.objectives) for k, r in enumerate(results))

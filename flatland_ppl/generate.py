@@ -39,6 +39,7 @@ class GeneratorConfig:
     strength_levels: tuple[float, ...] = (20.0, 30.0, 45.0)
     alpha_levels: tuple[float, ...] = (-1.0, 0.0, 1.0)  # each alpha_ij drawn independently and uniformly
     require_reachable: bool = False  # resample goals until reachable (geodesically connected)
+    social_own_weight: float = 0.0  # weight of a social agent's personal goal (0: it only helps or hinders)
     n_simulations: int = 100
     max_depth: int = 6
 
@@ -95,7 +96,8 @@ def sample_setup(rng: np.random.Generator, config: GeneratorConfig):
         strengths = [float(rng.choice(config.strength_levels)) for _ in agents]
         alphas = [[0.0 if i == j else float(rng.choice(config.alpha_levels)) for j in range(len(agents))]
                   for i in range(len(agents))]
-        minds = tuple(AgentMind(g, f, tuple(a)) for g, f, a in zip(goals, strengths, alphas))
+        minds = tuple(AgentMind(g, f, tuple(a), own_weight=config.social_own_weight if any(a) else 1.0)
+                      for g, f, a in zip(goals, strengths, alphas))
         return scene, minds
     raise RuntimeError("could not sample a valid scene in 1000 tries")
 
@@ -112,14 +114,15 @@ def generate_one(index: int, seed: int, config: GeneratorConfig, minds_override=
     minds = minds_override or minds
     episode = run_episode(scene, minds, rng, n_decisions=config.n_decisions, config=config.planner())
     agents = scene.agent_indices
-    labels = [g.label(scene, a) for g, a in zip((m.goal for m in minds), agents)]
+    labels = [goal_label(scene, a, m) for a, m in zip(agents, minds)]
     truth = {
         "strengths": [m.strength for m in minds],
         "goals": [m.goal.to_dict(scene) for m in minds],
         "alpha": [list(m.alpha) for m in minds],
         "seed": int(seed),
         "relationship": pair_relationship(minds[0].alpha[1], minds[1].alpha[0]) if len(minds) == 2 else "n/a",
-        "generator": {"index": index, "config": _jsonable(asdict(config))},
+        "generator": {"index": index, "config": _jsonable(asdict(config)),
+                      "own_weight": [m.own_weight for m in minds]},
         "outcomes": {
             "goal_labels": labels,
             "success_frame": [int(x) for x in episode.success_frame],
@@ -130,6 +133,14 @@ def generate_one(index: int, seed: int, config: GeneratorConfig, minds_override=
     }
     return Stimulus(scene=scene, params=DEFAULT_PARAMS, frames=episode.frames, actions=episode.actions,
                     ground_truth=truth, metadata={"name": f"stim_{index:05d}", "created_by": "flatland generate"})
+
+
+def goal_label(scene, agent: int, mind: AgentMind) -> str:
+    """The paper's 12-way label: "help"/"hinder" for a social agent, else its personal goal."""
+    social = [a for a in mind.alpha if a != 0]
+    if social:
+        return "help" if social[0] > 0 else "hinder"
+    return mind.goal.label(scene, agent)
 
 
 def pair_relationship(alpha_ij: float, alpha_ji: float) -> str:

@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from physics import N_ACTIONS, SceneSpec, WorldState, simulator
+from physics import N_ACTIONS, Action, SceneSpec, WorldState, simulator
 
 from ..goals import Goal
 from .mcts import MCTSConfig, SearchResult, search
@@ -31,7 +31,7 @@ class PlannerConfig:
     """Settings of the hierarchical planner."""
 
     mcts: MCTSConfig = field(default_factory=MCTSConfig)
-    objective_temperature: float = 0.1
+    objective_temperature: float = 0.05
     action_temperature: float = 0.01
     lapse: float = 0.02  # probability mass spread uniformly over all actions
 
@@ -47,6 +47,7 @@ class AgentMind:
     goal: Goal
     strength: float
     alpha: tuple[float, ...] = ()
+    own_weight: float = 1.0  # weight of R(s, g_i) in Eq. 1; 0 for a purely social agent (the generator's helpers)
 
 
 class PlanResult(NamedTuple):
@@ -69,10 +70,10 @@ def softmax(x: np.ndarray, temperature: float) -> np.ndarray:
 
 
 def candidate_objectives(scene: SceneSpec, slot: int, minds: tuple[AgentMind, ...]) -> tuple[Objective, ...]:
-    """g_i, then for each other agent j: g_j helped (alpha > 0) or hindered (alpha < 0)."""
+    """g_i (unless its weight is 0), then for each other agent j: g_j helped (alpha > 0) or hindered (< 0)."""
     agents = scene.agent_indices
     me = minds[slot]
-    out = [Objective(me.goal, agents[slot])]
+    out = [Objective(me.goal, agents[slot])] if me.own_weight != 0 else []
     for j, other in enumerate(minds):
         if j == slot:
             continue
@@ -97,6 +98,10 @@ def plan(scene: SceneSpec, state: WorldState, slot: int, minds: tuple[AgentMind,
     agents = scene.agent_indices
     me = minds[slot]
     objectives = candidate_objectives(scene, slot, minds)
+    if not objectives:  # nothing to pursue: idle
+        idle = np.full(N_ACTIONS, config.lapse / N_ACTIONS)
+        idle[Action.NOOP] += 1 - config.lapse
+        return PlanResult(idle, (), np.zeros(0), np.zeros(0), np.zeros((0, N_ACTIONS)), (), 0)
     own_r = {slot: Potential(scene, agents[slot], Objective(me.goal, agents[slot]), state.positions, state.attached)}
     for j, other in enumerate(minds):
         if j != slot and j < len(me.alpha) and me.alpha[j] != 0:
@@ -108,7 +113,7 @@ def plan(scene: SceneSpec, state: WorldState, slot: int, minds: tuple[AgentMind,
         end = result.best_state
         u = 0.0
         for j, r in own_r.items():
-            weight = 1.0 if j == slot else me.alpha[j]
+            weight = me.own_weight if j == slot else me.alpha[j]
             u += weight * (r(end.positions, end.attached) - r(state.positions, state.attached)) / DISTANCE_SCALE
         values.append(u)
         pi_a = softmax(result.q, config.action_temperature)
@@ -124,6 +129,11 @@ def plan(scene: SceneSpec, state: WorldState, slot: int, minds: tuple[AgentMind,
 
 
 def sample_action(result: PlanResult, rng_key: np.random.Generator) -> tuple[int, int]:
-    """Draw an objective from pi^o, then an action from pi^a(. | o): returns (action, objective index)."""
+    """Draw an objective from pi^o, then an action from pi^a(. | o): returns (action, objective index).
+
+    An agent with nothing to pursue draws from its idle distribution and reports objective -1.
+    """
+    if not result.objectives:
+        return int(rng_key.choice(N_ACTIONS, p=result.action_probs)), -1
     k = int(rng_key.choice(len(result.objectives), p=result.objective_probs))
     return int(rng_key.choice(N_ACTIONS, p=result.action_probs_by_objective[k])), k

@@ -30,7 +30,7 @@ GRAB_COST = 0.5
 RELEASE_COST = 0.5
 DRAG_FACTOR = 1.5  # moving an entity you drag costs more per unit than moving yourself
 HINDER_CAP = 40.0
-HINDER_PULL = 0.3
+HINDER_PULL = 0.5
 REACH = 0.25  # gap at which the actor can grab (below the physics' grab reach)
 
 
@@ -88,16 +88,34 @@ class Potential:
             self.owner_potential = Potential(scene, objective.owner, Objective(objective.goal, objective.owner),
                                              positions, attached)
             self.plan = hinder_plan(scene, actor, objective, positions, attached)
-            key = next((s.entity for s in self.plan if s.entity >= 0), objective.goal.entity)
-            self.key = key
-            self._key_field = self.geo.point_field(positions[key])
-            self._key_origin = np.array(positions[key])
+            first = self.plan[0] if self.plan else None
+            self.key = first.entity if first is not None and first.entity >= 0 else objective.goal.entity
+            # "block": stand halfway between the entity and where it is going; otherwise go to the entity itself
+            self._block_towards = None
+            if first is not None and first.op == "block":
+                goal = objective.goal
+                self._block_towards = (np.array(scene.landmarks[goal.landmark].centre) if goal.kind == ON
+                                       else None)
+                if self._block_towards is None:
+                    other = goal.target if self.key == goal.entity else goal.entity
+                    self._block_towards = other
+            origin = self._key_point(positions)
+            self._key_field = self.geo.point_field(origin)
+            self._key_origin = origin
             return
         self.plan = plan_for(scene, actor, objective.goal, positions, attached)
         self.mover, self.dest_landmark, self.dest_entity = _plan_shape(self.plan, actor, objective.goal)
         self._fields = {}
         for e in {self.mover, self.dest_entity} - {-1}:
             self._fields[e] = (self.geo.point_field(positions[e]), np.array(positions[e]))
+
+    def _key_point(self, positions) -> np.ndarray:
+        """Where a hinderer heads: the key entity, or halfway between it and its destination when blocking."""
+        p = np.asarray(positions[self.key], dtype=float)
+        if self._block_towards is None:
+            return p
+        dest = positions[self._block_towards] if isinstance(self._block_towards, int) else self._block_towards
+        return 0.5 * (p + np.asarray(dest, dtype=float))
 
     def _gap(self, a: int, b: int, positions) -> float:
         """Geodesic gap between entity a and entity b's surface."""
@@ -115,8 +133,9 @@ class Potential:
             field, bias = self._key_field
             p = positions[self.actor]
             d = max(sample_point(self.geo.dmap, field, p[0], p[1]) - bias, 0.0)
-            d += math.dist(p, positions[self.key]) - math.dist(p, self._key_origin)
-            return cost - HINDER_PULL * max(0.0, d - self.geo.radii[self.actor] - self.geo.radii[self.key])
+            d += math.dist(p, self._key_point(positions)) - math.dist(p, self._key_origin)
+            reach = self.geo.radii[self.actor] + (0.0 if self._block_towards is not None else self.geo.radii[self.key])
+            return cost - HINDER_PULL * max(0.0, d - reach)
         goal = obj.goal
         i, x = self.actor, self.mover
         held = attached[self.slot[i]]
