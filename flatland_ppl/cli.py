@@ -186,6 +186,22 @@ def cmd_generate(args) -> int:
     return 0
 
 
+# -- infer -----------------------------------------------------------------------------------------------------
+
+def _add_infer(sub) -> None:
+    from .infer import build_parser as infer_parser
+
+    p = sub.add_parser("infer", help="GSPI: infer goals, relationship and strengths from a stimulus")
+    infer_parser(p)
+    p.set_defaults(run=_run_infer)
+
+
+def _run_infer(args) -> int:
+    from .infer import cmd_infer
+
+    return cmd_infer(args)
+
+
 # -- layouts, demo -----------------------------------------------------------------------------------------------
 
 def _add_layouts(sub) -> None:
@@ -226,17 +242,16 @@ def cmd_demo(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flatland", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (_add_simulate, _add_render, _add_generate, _add_layouts, _add_demo):
+    for add in (_add_simulate, _add_render, _add_generate, _add_infer, _add_layouts, _add_demo):
         add(sub)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def run_command(args, fn) -> int:
+    """Run one subcommand; user errors become one line on stderr and exit status 2."""
     try:
-        return args.run(args)
-    except (ValueError, OSError) as err:  # SceneError, StimulusError, CLIError, missing files ...
+        return fn(args)
+    except (ValueError, OSError) as err:  # SceneError, StimulusError, ModelError, CLIError, missing files ...
         if os.environ.get("FLATLAND_DEBUG"):
             raise
         message = str(err).replace("\n", " ")
@@ -247,6 +262,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"flatland {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return run_command(args, args.run)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,129 @@
+"""GSPI: the likelihood of every hypothesis as a tensor contraction of the host tables (JAX), and the
+``GSPILikelihood`` object that model files call.
+
+A hypothesis per agent is (goal index g, strength index f, alpha index k). The agent's candidate objectives
+are its own goal (weight ``own_weight``) and, when alpha != 0, the other agent's goal helped (alpha > 0) or
+hindered (alpha < 0). Plan selection (the paper's pi^o, Eq. 3) is a softmax over
+U(o) = w ΔR(g_i) + alpha ΔR(g_j) along o's best plan; with ``own_weight_when_social = 0`` (the generator's
+default) a social agent pursues only its social objective.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .likelihood import Tables
+
+jax.config.update("jax_enable_x64", True)
+
+
+def agent_action_probs(tables: dict, agent: int, alphas: jnp.ndarray, *, own_weight_when_social: float,
+                       objective_temperature: float) -> jnp.ndarray:
+    """A_i^t(a): shape (T, F, G_self, K, G_other, 12) for agent slot ``agent``."""
+    pa = tables["action_probs"][agent]  # (T, F, O, 12)
+    d_own = tables["delta_own"][agent]  # (T, F, O, G)
+    d_oth = tables["delta_other"][agent]  # (T, F, O, G)
+    own_idx = tables["own_objective"][agent]  # (G,)
+    soc_idx = jnp.where(alphas[:, None] > 0, tables["help_objective"][agent][None, :],
+                        tables["hinder_objective"][agent][None, :])  # (K, G_other)
+    G = own_idx.shape[0]
+    ar = jnp.arange(G)
+    pa_own = pa[:, :, own_idx, :]  # (T, F, Gs, 12)
+    pa_soc = pa[:, :, soc_idx, :]  # (T, F, K, Go, 12)
+    w = jnp.where(alphas != 0, own_weight_when_social, 1.0)  # (K,)
+    # U of pursuing own goal g_i, given (k, g_j): (T, F, Gs, K, Go)
+    u_own = (w[None, None, None, :, None] * d_own[:, :, own_idx, ar][:, :, :, None, None]
+             + alphas[None, None, None, :, None] * d_oth[:, :, own_idx, :][:, :, :, None, :])
+    # U of the social objective: (T, F, Gs, K, Go)
+    d_own_soc = d_own[:, :, soc_idx, :]  # (T, F, K, Go, Gs)
+    d_oth_soc = jnp.take_along_axis(d_oth[:, :, soc_idx, :], ar[None, None, None, :, None], axis=-1)[..., 0]
+    u_soc = (w[None, None, None, :, None] * jnp.moveaxis(d_own_soc, -1, 2)
+             + alphas[None, None, None, :, None] * d_oth_soc[:, :, None, :, :])
+    both = jnp.stack([u_own, u_soc], axis=-1) / objective_temperature
+    mix = jax.nn.softmax(both, axis=-1)
+    social = (alphas != 0)[None, None, None, :, None]
+    selfish = (w > 0)[None, None, None, :, None]
+    p_own = jnp.where(social, jnp.where(selfish, mix[..., 0], 0.0), 1.0)
+    p_soc = 1.0 - p_own
+    return (p_own[..., None] * pa_own[:, :, :, None, None, :]
+            + p_soc[..., None] * pa_soc[:, :, None])
+
+
+def step_log_likelihoods(tables: dict, alphas: Sequence[float], *, own_weight_when_social: float = 0.0,
+                         objective_temperature: float = 0.05) -> jnp.ndarray:
+    """Per-step log L_t(H), shape (T, G, F, K, G, F, K) = (t, g_i, f_i, alpha_i, g_j, f_j, alpha_j)."""
+    alphas = jnp.asarray(alphas, dtype=jnp.float64)
+    kw = dict(own_weight_when_social=own_weight_when_social, objective_temperature=objective_temperature)
+    a_i = agent_action_probs(tables, 0, alphas, **kw)  # (T, X, g, k, h, a)
+    a_j = agent_action_probs(tables, 1, alphas, **kw)  # (T, Y, h, l, g, b)
+    log_k = tables["log_kernel"]  # (T, a, b, X, Y)
+    shift = jnp.max(log_k, axis=(1, 2, 3, 4), keepdims=True)  # keeps exp() from underflowing
+    m = jnp.einsum("tabxy,txgkha->txygkhb", jnp.exp(log_k - shift), a_i)
+    lik = jnp.einsum("txygkhb,tyhlgb->txygkhl", m, a_j)
+    ll = jnp.log(lik) + shift[:, 0, 0, 0, 0][:, None, None, None, None, None, None]
+    return jnp.transpose(ll, (0, 3, 1, 4, 5, 2, 6))
+
+
+def log_likelihood_grid(tables: dict, alphas: Sequence[float], **kw) -> jnp.ndarray:
+    """log P(trajectory | H) = sum_t log L_t(H) for every H, shape (G, F, K, G, F, K)."""
+    return jnp.sum(step_log_likelihoods(tables, alphas, **kw), axis=0)
+
+
+class GSPILikelihood:
+    """What a model file's ``model(likelihood)`` calls: the log likelihood of enumerated hypotheses.
+
+    The host tables are fetched through ``jax.pure_callback`` (planner + physics on the host, cached), then
+    contracted in JAX. ``likelihood(goals, strengths, alphas)`` takes per-agent index arrays (broadcastable,
+    as produced by enumeration) and returns log P(trajectory | H) with their broadcast shape.
+    """
+
+    def __init__(self, tables_fn, *, n_goals: int, strengths: Sequence[float], alphas: Sequence[float],
+                 agent_names: Sequence[str], goal_labels: Sequence[Sequence[str]], own_weight_when_social: float = 0.0,
+                 objective_temperature: float = 0.05):
+        self._tables_fn = tables_fn
+        self.n_goals = n_goals
+        self.strengths = tuple(strengths)
+        self.alphas = tuple(alphas)
+        self.agent_names = tuple(agent_names)
+        self.goal_labels = tuple(tuple(g) for g in goal_labels)
+        self.own_weight_when_social = own_weight_when_social
+        self.objective_temperature = objective_temperature
+        self._grid = None
+        self._host_tables: Tables | None = None
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.agent_names)
+
+    def host_tables(self) -> Tables:
+        if self._host_tables is None:
+            self._host_tables = self._tables_fn()
+        return self._host_tables
+
+    def tables(self) -> dict:
+        """The tables as JAX arrays, through ``jax.pure_callback`` (computed on the host once)."""
+        host = self.host_tables()  # shapes are needed up front
+        shapes = {k: jax.ShapeDtypeStruct(np.shape(v), np.asarray(v).dtype) for k, v in host._asdict().items()}
+
+        def fetch():
+            return {k: np.asarray(v) for k, v in self.host_tables()._asdict().items()}
+
+        return jax.pure_callback(fetch, shapes, vmap_method="broadcast_all")
+
+    def grid(self) -> jnp.ndarray:
+        if self._grid is None:
+            self._grid = log_likelihood_grid(self.tables(), self.alphas,
+                                             own_weight_when_social=self.own_weight_when_social,
+                                             objective_temperature=self.objective_temperature)
+        return self._grid
+
+    def __call__(self, goals, strengths, alphas) -> jnp.ndarray:
+        if not (len(goals) == len(strengths) == len(alphas) == 2):
+            raise ValueError("GSPI likelihood takes one goal, strength and alpha index per agent (2 agents)")
+        idx = jnp.broadcast_arrays(*(jnp.asarray(v, dtype=jnp.int32) for v in
+                                     (goals[0], strengths[0], alphas[0], goals[1], strengths[1], alphas[1])))
+        return self.grid()[tuple(idx)]

@@ -1,0 +1,219 @@
+"""The GSPI likelihood (the paper's Eq. 5), made affordable by tables computed once per stimulus.
+
+At decision step t, with observed states s^t -> s^{t+1} and hypothesis H = (g_i, f_i, alpha_i, g_j, f_j, alpha_j):
+
+    L_t(H) = sum_{a_i, a_j} K_t(a_i, a_j; f_i, f_j) A_i^t(a_i; f_i, g_i, alpha_i, g_j) A_j^t(a_j; f_j, g_j, alpha_j, g_i)
+    K_t    = exp(-beta * d(s^{t+1}, s_hat^{t+1}(s^t, a_i, a_j; f_i, f_j)))     one physics step from the observed state
+    A_i^t  = sum_o pi^a(a_i | s^t, f_i, o) pi^o(o | s^t, f_i, g_i, g_j, alpha_i)  Eq. 3
+
+The costly pieces depend on few variables and are computed on the host (pymunk + the planner), in parallel
+over decision steps: ``log_kernel`` (T, 12, 12, F, F) and, per agent, the motion planner's action
+distributions and plan values for every *objective* (a goal of either agent, pursued or hindered; helping
+j's goal "ball -> blue" is the same query as having it oneself) and strength. Every hypothesis is then a
+tensor contraction (``flatland_ppl.gspi``), never a planner run.
+
+d(s, s') = ||positions - positions'|| + velocity_weight ||velocities - velocities'|| + (number of differing
+attachments): the decision-boundary state is exact (physics/world.py), so the true actions and strengths
+predict the observed next state exactly and beta only sets how sharply the rest are ruled out.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import asdict, dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from physics import N_ACTIONS, SceneSpec, Simulator
+from physics.stimulus import Stimulus
+
+from .goals import Goal, personal_goals
+from .planner.hierarchical import PlannerConfig, softmax
+from .planner.mcts import MCTSConfig, distinct_actions, search
+from .planner.potentials import Objective, Potential
+
+
+@dataclass(frozen=True)
+class TableSettings:
+    """What the tables depend on besides the stimulus (part of the cache key)."""
+
+    strengths: tuple[float, ...] = (20.0, 30.0, 45.0)
+    beta: float = 20.0
+    velocity_weight: float = 0.1
+    stride: int = 1  # use every stride-th decision step
+    n_simulations: int = 48
+    max_depth: int = 4
+    action_temperature: float = 0.01
+    lapse: float = 0.02
+    seed: int = 0
+
+    def __post_init__(self):
+        if not self.strengths or any(f <= 0 for f in self.strengths):
+            raise ValueError(f"strength grid must be non-empty and positive, got {self.strengths}")
+        if self.beta <= 0 or self.stride < 1:
+            raise ValueError("beta must be > 0 and stride >= 1")
+
+    def planner(self) -> PlannerConfig:
+        return PlannerConfig(mcts=MCTSConfig(n_simulations=self.n_simulations, max_depth=self.max_depth),
+                             action_temperature=self.action_temperature, lapse=self.lapse)
+
+
+class Tables(NamedTuple):
+    """Host-side likelihood tables of one stimulus (T decision steps, F strengths, O objectives, G goals).
+
+    Agent axis m = 2 (agent i = slot 0, j = slot 1); for agent i, "own" goals are its personal goals and
+    "other" goals are j's personal goals, in ``personal_goals`` order.
+    """
+
+    log_kernel: np.ndarray  # (T, 12, 12, F, F) log K_t
+    action_probs: np.ndarray  # (m, T, F, O, 12) pi^a(a | s^t, f, o)
+    delta_own: np.ndarray  # (m, T, F, O, G) change of R(s, g) for the agent's own goal g along o's best plan
+    delta_other: np.ndarray  # (m, T, F, O, G) change of R(s, g_j) for the other agent's goal g_j along it
+    own_objective: np.ndarray  # (m, G) objective index of pursuing own goal g
+    help_objective: np.ndarray  # (m, G) objective index of helping the other's goal g
+    hinder_objective: np.ndarray  # (m, G) objective index of hindering the other's goal g
+    steps: np.ndarray  # (T,) decision indices used
+
+
+def objective_lists(scene: SceneSpec) -> list[list[Objective]]:
+    """Per agent: own goals, then the other's goals helped (deduplicated with own), then hindered."""
+    agents = scene.agent_indices
+    out = []
+    for i, me in enumerate(agents):
+        other = agents[1 - i]
+        objs = [Objective(g, me) for g in personal_goals(scene, me)]
+        for g in personal_goals(scene, other):
+            if all(o.goal != g or o.hinder for o in objs):
+                objs.append(Objective(g, other))
+        objs += [Objective(g, other, hinder=True) for g in personal_goals(scene, other)]
+        out.append(objs)
+    return out
+
+
+def _objective_indices(scene: SceneSpec, objs: list[list[Objective]]):
+    agents = scene.agent_indices
+    own, helped, hindered = [], [], []
+    for i, me in enumerate(agents):
+        other = agents[1 - i]
+        index = {(o.goal, o.hinder): k for k, o in enumerate(objs[i])}
+        own.append([index[(g, False)] for g in personal_goals(scene, me)])
+        helped.append([index[(g, False)] for g in personal_goals(scene, other)])
+        hindered.append([index[(g, True)] for g in personal_goals(scene, other)])
+    return np.array(own), np.array(helped), np.array(hindered)
+
+
+def state_distance(a, b, velocity_weight: float) -> float:
+    return float(np.linalg.norm(a.positions - b.positions) + velocity_weight * np.linalg.norm(a.velocities - b.velocities)
+                 + np.sum(a.attached != b.attached))
+
+
+def _step_tables(args):
+    """All tables of one decision step t (run in a worker process)."""
+    stim, t, settings = args
+    scene = stim.scene
+    agents = scene.agent_indices
+    s_t, s_next = stim.decision_state(t), stim.decision_state(t + 1)
+    sim = Simulator(scene, stim.params)
+    F = len(settings.strengths)
+    # physics: one decision step from the observed state for every action pair and strength pair
+    sim.restore(s_t)
+    reps = [distinct_actions(sim, k) for k in range(2)]
+    log_k = np.empty((N_ACTIONS, N_ACTIONS, F, F))
+    for x, fi in enumerate(settings.strengths):
+        for y, fj in enumerate(settings.strengths):
+            cache = {}
+            for ai in reps[0][0]:
+                for aj in reps[1][0]:
+                    sim.restore(s_t)
+                    sim.advance([ai, aj], [fi, fj])
+                    cache[ai, aj] = -settings.beta * state_distance(sim.snapshot(), s_next, settings.velocity_weight)
+            for a in range(N_ACTIONS):
+                for b in range(N_ACTIONS):
+                    log_k[a, b, x, y] = cache[reps[0][1][a], reps[1][1][b]]
+    # the planner: every objective of every agent at every strength
+    objs = objective_lists(scene)
+    config = settings.planner()
+    O = max(len(o) for o in objs)
+    G = len(personal_goals(scene, agents[0]))
+    probs = np.full((2, F, O, N_ACTIONS), 1.0 / N_ACTIONS)
+    d_own = np.zeros((2, F, O, G))
+    d_other = np.zeros((2, F, O, G))
+    for i, me in enumerate(agents):
+        other = agents[1 - i]
+        own_r = [Potential(scene, me, Objective(g, me), s_t.positions, s_t.attached) for g in personal_goals(scene, me)]
+        oth_r = [Potential(scene, other, Objective(g, other), s_t.positions, s_t.attached)
+                 for g in personal_goals(scene, other)]
+        r0_own = np.array([r(s_t.positions, s_t.attached) for r in own_r])
+        r0_oth = np.array([r(s_t.positions, s_t.attached) for r in oth_r])
+        for x, f in enumerate(settings.strengths):
+            for k, obj in enumerate(objs[i]):
+                rng = np.random.default_rng(np.random.SeedSequence([settings.seed, t, i, x, k]))
+                potential = Potential(scene, me, obj, s_t.positions, s_t.attached)
+                res = search(sim, s_t, i, f, potential, rng, config=config.mcts)
+                pa = softmax(res.q, config.action_temperature)
+                probs[i, x, k] = (1 - config.lapse) * pa + config.lapse / N_ACTIONS
+                end = res.best_state
+                d_own[i, x, k] = np.array([r(end.positions, end.attached) for r in own_r]) - r0_own
+                d_other[i, x, k] = np.array([r(end.positions, end.attached) for r in oth_r]) - r0_oth
+    return t, log_k, probs, d_own, d_other
+
+
+def tables_key(stim: Stimulus, settings: TableSettings) -> str:
+    h = hashlib.sha256()
+    for arr in stim.frames:
+        h.update(np.ascontiguousarray(arr).tobytes())
+    h.update(json.dumps({"settings": asdict(settings), "scene": repr(stim.scene), "params": repr(stim.params)},
+                        sort_keys=True).encode())
+    return h.hexdigest()[:20]
+
+
+def compute_tables(stim: Stimulus, settings: TableSettings = TableSettings(), *, workers: int | None = None,
+                   cache_dir: Path | None = None, progress: bool = True) -> Tables:
+    """The likelihood tables of a two-agent stimulus (cached on disk under ``cache_dir`` when given)."""
+    from tqdm import tqdm
+
+    if len(stim.scene.agent_indices) != 2:
+        raise ValueError(f"GSPI needs exactly 2 agents; the stimulus has {len(stim.scene.agent_indices)}")
+    if cache_dir is not None:
+        path = Path(cache_dir) / f"tables_{tables_key(stim, settings)}.npz"
+        if path.exists():
+            with np.load(path, allow_pickle=False) as data:
+                return Tables(**{k: data[k] for k in Tables._fields})
+    steps = list(range(0, stim.n_decisions, settings.stride))
+    objs = objective_lists(stim.scene)
+    own, helped, hindered = _objective_indices(stim.scene, objs)
+    results = {}
+    jobs = [(stim, t, settings) for t in steps]
+    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    bar = tqdm(total=len(jobs), desc="likelihood tables", unit="step", disable=not progress)
+    if workers == 1:
+        for job in jobs:
+            r = _step_tables(job)
+            results[r[0]] = r
+            bar.update()
+    else:
+        with get_context("spawn").Pool(workers) as pool:
+            for r in pool.imap_unordered(_step_tables, jobs, chunksize=2):
+                results[r[0]] = r
+                bar.update()
+    bar.close()
+    ordered = [results[t] for t in steps]
+    tables = Tables(
+        log_kernel=np.stack([r[1] for r in ordered]),
+        action_probs=np.stack([r[2] for r in ordered], axis=1),
+        delta_own=np.stack([r[3] for r in ordered], axis=1),
+        delta_other=np.stack([r[4] for r in ordered], axis=1),
+        own_objective=own, help_objective=helped, hinder_objective=hindered,
+        steps=np.array(steps),
+    )
+    if cache_dir is not None:
+        Path(cache_dir).mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez_compressed(tmp, **tables._asdict())
+        os.replace(tmp, path)
+    return tables

@@ -1,0 +1,65 @@
+"""Loading a NumPyro model file (``models/*.py``) and checking its contract, with one-line errors."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from .inference.enumerate import ModelError
+
+DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "gspi.py"
+
+
+@dataclass(frozen=True)
+class ModelFile:
+    path: Path
+    model: Callable
+    strengths: tuple[float, ...]
+    alphas: tuple[float, ...]
+    own_weight_when_social: float
+
+
+def _numbers(module, name: str, path: Path) -> tuple[float, ...]:
+    value = getattr(module, name, None)
+    if value is None:
+        raise ModelError(f"{path}: the model file must define {name} (a tuple of numbers)")
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ModelError(f"{path}: {name} must be a tuple of numbers, got {value!r}") from None
+    if not out or not all(math.isfinite(v) for v in out):
+        raise ModelError(f"{path}: {name} must be a non-empty tuple of finite numbers, got {value!r}")
+    return out
+
+
+def load_model_file(path: str | Path | None = None) -> ModelFile:
+    """Import a model file by path and check it defines ``model``, ``STRENGTHS`` and ``ALPHAS``."""
+    path = Path(path) if path is not None else DEFAULT_MODEL
+    if not path.exists():
+        raise ModelError(f"{path}: no such model file")
+    if path.suffix != ".py":
+        raise ModelError(f"{path}: a model file is a Python file (.py)")
+    name = f"flatland_model_{abs(hash(str(path.resolve())))}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except SyntaxError as err:
+        raise ModelError(f"{path}:{err.lineno}: syntax error: {err.msg}") from None
+    except Exception as err:  # a user's file can raise anything on import
+        raise ModelError(f"{path}: importing the model file failed: {type(err).__name__}: {err}") from None
+    finally:
+        sys.modules.pop(name, None)
+    model = getattr(module, "model", None)
+    if not callable(model):
+        raise ModelError(f"{path}: the model file must define a function model(likelihood)")
+    strengths = _numbers(module, "STRENGTHS", path)
+    if any(f <= 0 for f in strengths):
+        raise ModelError(f"{path}: STRENGTHS must be positive forces, got {strengths}")
+    alphas = _numbers(module, "ALPHAS", path)
+    own = float(getattr(module, "OWN_WEIGHT_WHEN_SOCIAL", 0.0))
+    return ModelFile(path, model, strengths, alphas, own)

@@ -1,0 +1,100 @@
+"""Figures of a GSPI posterior: goal labels per agent, relationship, strength, and the goal timeline under
+the video's time axis (key frames above it)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .posterior import COMPARISONS, RELATIONS, GSPISummary  # noqa: E402
+
+
+def _truth_labels(truth: dict | None) -> list[str | None]:
+    if not truth or "outcomes" not in truth:
+        return [None, None]
+    return list(truth["outcomes"].get("goal_labels", [None, None]))
+
+
+def plot_posterior(summary: GSPISummary, path: Path, *, truth: dict | None = None, colours=None) -> Path:
+    """One figure: goal-label posterior per agent, relationship, strength comparison (ground truth marked)."""
+    m = len(summary.agent_names)
+    fig, axes = plt.subplots(1, m + 2, figsize=(4.2 * m + 6, 4.2), gridspec_kw={"width_ratios": [3] * m + [1.4, 1.4]})
+    true_goals = _truth_labels(truth)
+    for k, name in enumerate(summary.agent_names):
+        ax = axes[k]
+        labels = summary.goal_labels[k]
+        y = np.arange(len(labels))[::-1]
+        colour = colours[k] if colours else "C0"
+        ax.barh(y, summary.goal_label_probs[k], color=colour)
+        ax.set_yticks(y, labels)
+        ax.set_xlim(0, 1)
+        ax.set_title(f"{name}: goal  (H = {summary.goal_entropy_bits[k]:.2f} bits)")
+        ax.set_xlabel("posterior probability")
+        if true_goals[k] in labels:
+            j = labels.index(true_goals[k])
+            ax.get_yticklabels()[j].set_fontweight("bold")
+            ax.plot([summary.goal_label_probs[k, j]], [y[j]], marker="*", color="black", ms=12, ls="none",
+                    label="ground truth")
+            ax.legend(loc="lower right", fontsize=8)
+    ax = axes[m]
+    ax.bar(RELATIONS, summary.relationship_probs, color=["#999999", "#4daf4a", "#e41a1c"])
+    ax.set_ylim(0, 1)
+    ax.set_title(f"{summary.agent_names[0]}–{summary.agent_names[1]}")
+    if truth and truth.get("relationship") in RELATIONS:
+        ax.annotate("truth", (RELATIONS.index(truth["relationship"]), 1.0), ha="center", va="top", fontsize=8)
+    ax.tick_params(axis="x", rotation=30)
+    ax = axes[m + 1]
+    words = [f"{summary.agent_names[0]}\n{c}" if c != "same" else "same" for c in COMPARISONS]
+    ax.bar(words, summary.strength_comparison_probs, color="#377eb8")
+    ax.set_ylim(0, 1)
+    ax.set_title(f"strength  E[Δf] = {summary.strength_difference_mean:+.1f}")
+    ax.tick_params(axis="x", labelsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_timeline(summary: GSPISummary, path: Path, *, keyframes: np.ndarray | None = None,
+                  keyframe_times=None, duration: float | None = None) -> Path:
+    """Filtered goal-label posterior over time per agent (stacked), under key frames of the video."""
+    m = len(summary.agent_names)
+    rows = m + (1 if keyframes is not None else 0)
+    heights = ([1.6] if keyframes is not None else []) + [1.0] * m
+    fig, axes = plt.subplots(rows, 1, figsize=(11, 1.0 + 2.0 * rows), gridspec_kw={"height_ratios": heights},
+                             sharex=False)
+    axes = np.atleast_1d(axes)
+    t = summary.timeline_times
+    end = duration or float(t[-1])
+    if keyframes is not None:
+        ax = axes[0]
+        width = end / len(keyframes)
+        for img, tk in zip(keyframes, keyframe_times):
+            ax.imshow(img, extent=(tk - width / 2, tk + width / 2, 0, 1), aspect="auto")
+        ax.set_xlim(0, end)
+        ax.set_ylim(0, 1)
+        ax.axis("off")
+    cmap = plt.get_cmap("tab20")
+    for k, name in enumerate(summary.agent_names):
+        ax = axes[k + (1 if keyframes is not None else 0)]
+        probs = summary.timeline_probs[:, k]
+        top = np.argsort(probs[-1])[::-1][:5]
+        others = probs[:, [i for i in range(probs.shape[1]) if i not in top]].sum(axis=1)
+        stack = [probs[:, i] for i in top] + [others]
+        names = [summary.goal_labels[k][i] for i in top] + ["other"]
+        ax.stackplot(t, *stack, labels=names, colors=[cmap(i) for i in range(len(stack) - 1)] + ["#dddddd"],
+                     step="post")
+        ax.set_xlim(0, end)
+        ax.set_ylim(0, 1)
+        ax.set_ylabel(f"{name}\nP(goal | so far)")
+        ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
