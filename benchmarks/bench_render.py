@@ -11,6 +11,7 @@ The target is a 300-frame video at size 480 rendered and encoded in about 2 s or
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import platform
@@ -84,6 +85,14 @@ def main(args: list[str] | None = None) -> int:
     print(f"encode: {fmt(encode_times)}")
     print(f"total:  best {min(render_times) + min(encode_times):.3f} s, "
           f"cold {render_times[0] + encode_times[0]:.3f} s")
+    result = {"frames": int(images.shape[0]), "size": opts.size, "render_best": min(render_times),
+              "encode_best": min(encode_times), "total_best": min(render_times) + min(encode_times),
+              "total_cold": render_times[0] + encode_times[0],
+              "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+              "command": "benchmarks/bench_render.py " + " ".join(args or [])}
+    out = Path(__file__).parent / "results" / "render.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(result, indent=1))
     return 0
 
 

@@ -219,22 +219,34 @@ def cmd_layouts(args) -> int:
 
 
 def _add_demo(sub) -> None:
-    p = sub.add_parser("demo", help="the main job on the embedded default scene (what 'make demo' runs)")
+    p = sub.add_parser("demo", help="the main job on the embedded default: generate, render, infer, plot ('make demo')")
     p.add_argument("--out", type=Path, default=Path("demo_output"), help="output folder (default demo_output)")
+    p.add_argument("--quick", action="store_true", help="tiny settings (1 s stimulus, few simulations): a smoke test")
     p.set_defaults(run=cmd_demo)
 
 
 def cmd_demo(args) -> int:
+    """Generate the embedded default stimulus with planning agents, render it, and run GSPI on it."""
     from physics.stimulus import save_stimulus
 
+    from .generate import demo_stimulus
+    from .infer import build_parser as infer_parser
+    from .infer import cmd_infer
+
     args.out.mkdir(parents=True, exist_ok=True)
-    stim = simulate_stimulus()
+    print("generating the default stimulus with planning agents ...")
+    stim = demo_stimulus(duration=1.0, n_simulations=12) if args.quick else demo_stimulus()
     path = args.out / "stimulus.npz"
     save_stimulus(path, stim)
-    print(f"wrote {path} ({stim.n_frames} frames, {stim.duration:.1f} s)")
+    print(f"wrote {path} ({stim.n_frames} frames, {stim.duration:.1f} s); ground truth: "
+          f"{', '.join(stim.ground_truth['outcomes']['goal_labels'])}, {stim.ground_truth['relationship']}, "
+          f"strengths {stim.ground_truth['strengths']}")
     _render(stim, args.out / "stimulus.mp4", size=480, trails=0.0, time_bar=True)
-    _keyframes(stim, args.out / "keyframes.png", None)
-    return 0
+    _keyframes(stim, args.out / "keyframes.png", [round(x * (stim.n_frames - 1) / 7) for x in range(8)])
+    tiny = ["--simulations", "6", "--depth", "2", "--draws", "200"] if args.quick else []
+    infer_args = infer_parser().parse_args([str(path), "--out", str(args.out / "gspi"), *tiny])
+    infer_args.command = "demo"
+    return cmd_infer(infer_args)
 
 
 # -- entry point -------------------------------------------------------------------------------------------------

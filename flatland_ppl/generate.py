@@ -64,7 +64,7 @@ def goal_reachable(scene, actor: int, goal: Goal, positions) -> bool:
     dmap = geo.dmap
 
     def connected(p, q_field):
-        return math.isfinite(float(dmap.sample(q_field, [p])[0]))
+        return dmap.connected(float(dmap.sample(q_field, [p])[0]))
 
     if goal.kind == "on":
         lm_field = dmap.field_to_box(scene.landmarks[goal.landmark].lower, scene.landmarks[goal.landmark].upper)
@@ -106,12 +106,16 @@ def stimulus_seed(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, index]))
 
 
-def generate_one(index: int, seed: int, config: GeneratorConfig, minds_override=None, scene_override=None) -> Stimulus:
+def generate_one(index: int, seed: int, config: GeneratorConfig) -> Stimulus:
     """Stimulus ``index`` of the run with ``seed``; pure in its arguments."""
     rng = stimulus_seed(seed, index)
     scene, minds = sample_setup(rng, config)
-    scene = scene_override or scene
-    minds = minds_override or minds
+    return make_stimulus(scene, minds, rng, config, seed=seed, index=index)
+
+
+def make_stimulus(scene, minds, rng: np.random.Generator, config: GeneratorConfig, *, seed: int, index: int,
+                  name: str | None = None) -> Stimulus:
+    """Run planning agents with ``minds`` in ``scene`` and package the episode with its ground truth."""
     episode = run_episode(scene, minds, rng, n_decisions=config.n_decisions, config=config.planner())
     agents = scene.agent_indices
     labels = [goal_label(scene, a, m) for a, m in zip(agents, minds)]
@@ -132,7 +136,18 @@ def generate_one(index: int, seed: int, config: GeneratorConfig, minds_override=
         },
     }
     return Stimulus(scene=scene, params=DEFAULT_PARAMS, frames=episode.frames, actions=episode.actions,
-                    ground_truth=truth, metadata={"name": f"stim_{index:05d}", "created_by": "flatland generate"})
+                    ground_truth=truth, metadata={"name": name or f"stim_{index:05d}", "created_by": "flatland generate"})
+
+
+def demo_stimulus(*, duration: float = 10.0, n_simulations: int = 100) -> Stimulus:
+    """The embedded default: in the default scene orange brings the ball to blue; purple, stronger, hinders it."""
+    from physics import default_scene
+
+    scene = default_scene()
+    minds = (AgentMind(Goal("on", 2, landmark=2), 20.0, (0.0, 0.0)),
+             AgentMind(Goal("on", 1, landmark=1), 45.0, (-1.0, 0.0), own_weight=0.0))
+    config = GeneratorConfig(duration=duration, n_simulations=n_simulations)
+    return make_stimulus(scene, minds, stimulus_seed(0, 0), config, seed=0, index=0, name="demo")
 
 
 def goal_label(scene, agent: int, mind: AgentMind) -> str:

@@ -21,10 +21,15 @@ from .likelihood import Tables
 jax.config.update("jax_enable_x64", True)
 
 
+def action_policy(values: jnp.ndarray, *, action_temperature: float, lapse: float) -> jnp.ndarray:
+    """pi^a(a | o) = (1 - lapse) softmax(Q / tau_a) + lapse / 12 from the motion planner's action values."""
+    return (1.0 - lapse) * jax.nn.softmax(values / action_temperature, axis=-1) + lapse / values.shape[-1]
+
+
 def agent_action_probs(tables: dict, agent: int, alphas: jnp.ndarray, *, own_weight_when_social: float,
-                       objective_temperature: float) -> jnp.ndarray:
+                       objective_temperature: float, action_temperature: float, lapse: float) -> jnp.ndarray:
     """A_i^t(a): shape (T, F, G_self, K, G_other, 12) for agent slot ``agent``."""
-    pa = tables["action_probs"][agent]  # (T, F, O, 12)
+    pa = action_policy(tables["action_values"][agent], action_temperature=action_temperature, lapse=lapse)
     d_own = tables["delta_own"][agent]  # (T, F, O, G)
     d_oth = tables["delta_other"][agent]  # (T, F, O, G)
     own_idx = tables["own_objective"][agent]  # (G,)
@@ -54,13 +59,15 @@ def agent_action_probs(tables: dict, agent: int, alphas: jnp.ndarray, *, own_wei
 
 
 def step_log_likelihoods(tables: dict, alphas: Sequence[float], *, own_weight_when_social: float = 0.0,
-                         objective_temperature: float = 0.05) -> jnp.ndarray:
+                         objective_temperature: float = 0.05, action_temperature: float = 0.05,
+                         lapse: float = 0.05, beta: float = 20.0) -> jnp.ndarray:
     """Per-step log L_t(H), shape (T, G, F, K, G, F, K) = (t, g_i, f_i, alpha_i, g_j, f_j, alpha_j)."""
     alphas = jnp.asarray(alphas, dtype=jnp.float64)
-    kw = dict(own_weight_when_social=own_weight_when_social, objective_temperature=objective_temperature)
+    kw = dict(own_weight_when_social=own_weight_when_social, objective_temperature=objective_temperature,
+              action_temperature=action_temperature, lapse=lapse)
     a_i = agent_action_probs(tables, 0, alphas, **kw)  # (T, X, g, k, h, a)
     a_j = agent_action_probs(tables, 1, alphas, **kw)  # (T, Y, h, l, g, b)
-    log_k = tables["log_kernel"]  # (T, a, b, X, Y)
+    log_k = -beta * tables["distance"]  # (T, a, b, X, Y)
     shift = jnp.max(log_k, axis=(1, 2, 3, 4), keepdims=True)  # keeps exp() from underflowing
     m = jnp.einsum("tabxy,txgkha->txygkhb", jnp.exp(log_k - shift), a_i)
     lik = jnp.einsum("txygkhb,tyhlgb->txygkhl", m, a_j)
@@ -83,7 +90,8 @@ class GSPILikelihood:
 
     def __init__(self, tables_fn, *, n_goals: int, strengths: Sequence[float], alphas: Sequence[float],
                  agent_names: Sequence[str], goal_labels: Sequence[Sequence[str]], own_weight_when_social: float = 0.0,
-                 objective_temperature: float = 0.05):
+                 objective_temperature: float = 0.05, action_temperature: float = 0.05, lapse: float = 0.05,
+                 beta: float = 20.0):
         self._tables_fn = tables_fn
         self.n_goals = n_goals
         self.strengths = tuple(strengths)
@@ -92,6 +100,9 @@ class GSPILikelihood:
         self.goal_labels = tuple(tuple(g) for g in goal_labels)
         self.own_weight_when_social = own_weight_when_social
         self.objective_temperature = objective_temperature
+        self.policy = {"own_weight_when_social": own_weight_when_social,
+                       "objective_temperature": objective_temperature,
+                       "action_temperature": action_temperature, "lapse": lapse, "beta": beta}
         self._grid = None
         self._host_tables: Tables | None = None
 
@@ -116,9 +127,7 @@ class GSPILikelihood:
 
     def grid(self) -> jnp.ndarray:
         if self._grid is None:
-            self._grid = log_likelihood_grid(self.tables(), self.alphas,
-                                             own_weight_when_social=self.own_weight_when_social,
-                                             objective_temperature=self.objective_temperature)
+            self._grid = log_likelihood_grid(self.tables(), self.alphas, **self.policy)
         return self._grid
 
     def __call__(self, goals, strengths, alphas) -> jnp.ndarray:

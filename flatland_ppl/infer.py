@@ -44,12 +44,14 @@ def run_gspi(stim: Stimulus, *, model_path=None, beta: float = 20.0, stride: int
         raise ModelError(f"GSPI needs exactly 2 agents; the stimulus has {len(agents)}")
     names = [scene.entities[a].name for a in agents]
     personal = [[g.label(scene, a) for g in personal_goals(scene, a)] for a in agents]
-    settings = TableSettings(strengths=mf.strengths, beta=beta, stride=stride, n_simulations=simulations,
-                             max_depth=depth, seed=seed)
+    settings = TableSettings(strengths=mf.strengths, stride=stride, n_simulations=simulations, max_depth=depth,
+                             seed=seed)
     lik = GSPILikelihood(lambda: compute_tables(stim, settings, workers=workers, cache_dir=cache_dir,
                                                 progress=progress),
                          n_goals=len(personal[0]), strengths=mf.strengths, alphas=mf.alphas, agent_names=names,
-                         goal_labels=personal, own_weight_when_social=mf.own_weight_when_social)
+                         goal_labels=personal, own_weight_when_social=mf.own_weight_when_social,
+                         objective_temperature=mf.objective_temperature, action_temperature=mf.action_temperature,
+                         lapse=mf.lapse, beta=beta)
     try:
         result = enumerate_model(mf.model, lik)
     except ModelError as err:
@@ -64,7 +66,7 @@ def run_gspi(stim: Stimulus, *, model_path=None, beta: float = 20.0, stride: int
         if k != want[site.split("_")[0]]:
             raise ModelError(f"{mf.path}: site {site!r} has {k} values; it indexes a grid of {want[site.split('_')[0]]}")
     joint = np.transpose(result.log_joint, [result.sites.index(s) for s in expected])
-    step_ll = np.asarray(step_log_likelihoods(lik.tables(), mf.alphas, own_weight_when_social=mf.own_weight_when_social))
+    step_ll = np.asarray(step_log_likelihoods(lik.tables(), mf.alphas, **lik.policy))
     steps = lik.host_tables().steps
     times = (steps + 1) * stim.params.decision_seconds
     labels = [goal_labels(scene, a) for a in agents]
@@ -110,7 +112,8 @@ def to_datatree(summary: GSPISummary, result, mf, *, draws: int, seed: int):
     return dt
 
 
-def write_outputs(stim: Stimulus, summary: GSPISummary, dt, out: Path, *, stimulus_path=None) -> None:
+def write_outputs(stim: Stimulus, summary: GSPISummary, dt, out: Path, *, stimulus_path=None) -> list[str]:
+    """Write every output file; returns their names."""
     import arviz as az
     import arviz_plots as azp
 
@@ -134,13 +137,16 @@ def write_outputs(stim: Stimulus, summary: GSPISummary, dt, out: Path, *, stimul
     plot_timeline(summary, out / "timeline.png", keyframes=images, keyframe_times=[(i + 1) / stim.fps for i in indices],
                   duration=stim.duration)
     varying = [v for v in dt["posterior"].data_vars if np.unique(dt["posterior"][v].values).size > 1]
+    written = ["posterior.nc", "summary.json", "posterior.png", "timeline.png"]
     if varying:  # arviz-plots cannot draw a variable whose draws are all one value
         pc = azp.plot_dist(dt, var_names=varying, kind="hist", backend="matplotlib")
         pc.savefig(out / "arviz_posterior.png")
+        written.append("arviz_posterior.png")
     import matplotlib.pyplot as plt
 
     plt.close("all")
     print(az.summary(dt, kind="stats"))
+    return written
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
@@ -172,9 +178,9 @@ def cmd_infer(args) -> int:
                                    simulations=args.simulations, depth=args.depth, workers=args.workers,
                                    seed=args.seed, cache_dir=args.out / "cache")
     dt = to_datatree(summary, result, mf, draws=args.draws, seed=args.seed)
-    write_outputs(stim, summary, dt, args.out, stimulus_path=args.stimulus)
+    written = write_outputs(stim, summary, dt, args.out, stimulus_path=args.stimulus)
     print("\n".join(plain_language(summary)))
-    print(f"wrote {args.out}/posterior.nc, summary.json, posterior.png, timeline.png, arviz_posterior.png")
+    print(f"wrote {', '.join(str(args.out / name) for name in written)}")
     return 0
 
 

@@ -7,8 +7,8 @@ At decision step t, with observed states s^t -> s^{t+1} and hypothesis H = (g_i,
     A_i^t  = sum_o pi^a(a_i | s^t, f_i, o) pi^o(o | s^t, f_i, g_i, g_j, alpha_i)  Eq. 3
 
 The costly pieces depend on few variables and are computed on the host (pymunk + the planner), in parallel
-over decision steps: ``log_kernel`` (T, 12, 12, F, F) and, per agent, the motion planner's action
-distributions and plan values for every *objective* (a goal of either agent, pursued or hindered; helping
+over decision steps: the physics ``distance`` (T, 12, 12, F, F) and, per agent, the motion planner's action
+action values and plan values for every *objective* (a goal of either agent, pursued or hindered; helping
 j's goal "ball -> blue" is the same query as having it oneself) and strength. Every hypothesis is then a
 tensor contraction (``flatland_ppl.gspi``), never a planner run.
 
@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import time
 from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -33,7 +34,7 @@ from physics import N_ACTIONS, SceneSpec, Simulator
 from physics.stimulus import Stimulus
 
 from .goals import Goal, personal_goals
-from .planner.hierarchical import PlannerConfig, softmax
+from .planner.hierarchical import PlannerConfig
 from .planner.mcts import MCTSConfig, distinct_actions, search
 from .planner.potentials import Objective, Potential
 
@@ -43,24 +44,20 @@ class TableSettings:
     """What the tables depend on besides the stimulus (part of the cache key)."""
 
     strengths: tuple[float, ...] = (20.0, 30.0, 45.0)
-    beta: float = 20.0
     velocity_weight: float = 0.1
     stride: int = 1  # use every stride-th decision step
     n_simulations: int = 48
     max_depth: int = 4
-    action_temperature: float = 0.01
-    lapse: float = 0.02
     seed: int = 0
 
     def __post_init__(self):
         if not self.strengths or any(f <= 0 for f in self.strengths):
             raise ValueError(f"strength grid must be non-empty and positive, got {self.strengths}")
-        if self.beta <= 0 or self.stride < 1:
-            raise ValueError("beta must be > 0 and stride >= 1")
+        if self.stride < 1:
+            raise ValueError("stride must be >= 1")
 
     def planner(self) -> PlannerConfig:
-        return PlannerConfig(mcts=MCTSConfig(n_simulations=self.n_simulations, max_depth=self.max_depth),
-                             action_temperature=self.action_temperature, lapse=self.lapse)
+        return PlannerConfig(mcts=MCTSConfig(n_simulations=self.n_simulations, max_depth=self.max_depth))
 
 
 class Tables(NamedTuple):
@@ -70,14 +67,15 @@ class Tables(NamedTuple):
     "other" goals are j's personal goals, in ``personal_goals`` order.
     """
 
-    log_kernel: np.ndarray  # (T, 12, 12, F, F) log K_t
-    action_probs: np.ndarray  # (m, T, F, O, 12) pi^a(a | s^t, f, o)
+    distance: np.ndarray  # (T, 12, 12, F, F) d(observed s^{t+1}, predicted); log K_t = -beta * distance
+    action_values: np.ndarray  # (m, T, F, O, 12) the motion planner's Q(s^t, a) for objective o (pi^a = softmax)
     delta_own: np.ndarray  # (m, T, F, O, G) change of R(s, g) for the agent's own goal g along o's best plan
     delta_other: np.ndarray  # (m, T, F, O, G) change of R(s, g_j) for the other agent's goal g_j along it
     own_objective: np.ndarray  # (m, G) objective index of pursuing own goal g
     help_objective: np.ndarray  # (m, G) objective index of helping the other's goal g
     hinder_objective: np.ndarray  # (m, G) objective index of hindering the other's goal g
     steps: np.ndarray  # (T,) decision indices used
+    seconds: np.ndarray  # (T, 2) host seconds per step: physics predictions, planner queries
 
 
 def objective_lists(scene: SceneSpec) -> list[list[Objective]]:
@@ -115,6 +113,7 @@ def state_distance(a, b, velocity_weight: float) -> float:
 def _step_tables(args):
     """All tables of one decision step t (run in a worker process)."""
     stim, t, settings = args
+    started = time.perf_counter()
     scene = stim.scene
     agents = scene.agent_indices
     s_t, s_next = stim.decision_state(t), stim.decision_state(t + 1)
@@ -123,7 +122,7 @@ def _step_tables(args):
     # physics: one decision step from the observed state for every action pair and strength pair
     sim.restore(s_t)
     reps = [distinct_actions(sim, k) for k in range(2)]
-    log_k = np.empty((N_ACTIONS, N_ACTIONS, F, F))
+    dist = np.empty((N_ACTIONS, N_ACTIONS, F, F))
     for x, fi in enumerate(settings.strengths):
         for y, fj in enumerate(settings.strengths):
             cache = {}
@@ -131,16 +130,17 @@ def _step_tables(args):
                 for aj in reps[1][0]:
                     sim.restore(s_t)
                     sim.advance([ai, aj], [fi, fj])
-                    cache[ai, aj] = -settings.beta * state_distance(sim.snapshot(), s_next, settings.velocity_weight)
+                    cache[ai, aj] = state_distance(sim.snapshot(), s_next, settings.velocity_weight)
             for a in range(N_ACTIONS):
                 for b in range(N_ACTIONS):
-                    log_k[a, b, x, y] = cache[reps[0][1][a], reps[1][1][b]]
+                    dist[a, b, x, y] = cache[reps[0][1][a], reps[1][1][b]]
+    physics_seconds = time.perf_counter() - started
     # the planner: every objective of every agent at every strength
     objs = objective_lists(scene)
     config = settings.planner()
     O = max(len(o) for o in objs)
     G = len(personal_goals(scene, agents[0]))
-    probs = np.full((2, F, O, N_ACTIONS), 1.0 / N_ACTIONS)
+    values = np.zeros((2, F, O, N_ACTIONS))
     d_own = np.zeros((2, F, O, G))
     d_other = np.zeros((2, F, O, G))
     for i, me in enumerate(agents):
@@ -155,12 +155,15 @@ def _step_tables(args):
                 rng = np.random.default_rng(np.random.SeedSequence([settings.seed, t, i, x, k]))
                 potential = Potential(scene, me, obj, s_t.positions, s_t.attached)
                 res = search(sim, s_t, i, f, potential, rng, config=config.mcts)
-                pa = softmax(res.q, config.action_temperature)
-                probs[i, x, k] = (1 - config.lapse) * pa + config.lapse / N_ACTIONS
+                q = res.q.copy()
+                finite = np.isfinite(q)
+                q[~finite] = q[finite].min() - 1.0 if finite.any() else 0.0  # actions the search never tried
+                values[i, x, k] = q
                 end = res.best_state
                 d_own[i, x, k] = np.array([r(end.positions, end.attached) for r in own_r]) - r0_own
                 d_other[i, x, k] = np.array([r(end.positions, end.attached) for r in oth_r]) - r0_oth
-    return t, log_k, probs, d_own, d_other
+    planner_seconds = time.perf_counter() - started - physics_seconds
+    return t, dist, values, d_own, d_other, (physics_seconds, planner_seconds)
 
 
 def tables_key(stim: Stimulus, settings: TableSettings) -> str:
@@ -183,7 +186,8 @@ def compute_tables(stim: Stimulus, settings: TableSettings = TableSettings(), *,
         path = Path(cache_dir) / f"tables_{tables_key(stim, settings)}.npz"
         if path.exists():
             with np.load(path, allow_pickle=False) as data:
-                return Tables(**{k: data[k] for k in Tables._fields})
+                if set(Tables._fields) <= set(data.files):  # else: an older cache layout, recompute
+                    return Tables(**{k: data[k] for k in Tables._fields})
     steps = list(range(0, stim.n_decisions, settings.stride))
     objs = objective_lists(stim.scene)
     own, helped, hindered = _objective_indices(stim.scene, objs)
@@ -204,12 +208,13 @@ def compute_tables(stim: Stimulus, settings: TableSettings = TableSettings(), *,
     bar.close()
     ordered = [results[t] for t in steps]
     tables = Tables(
-        log_kernel=np.stack([r[1] for r in ordered]),
-        action_probs=np.stack([r[2] for r in ordered], axis=1),
+        distance=np.stack([r[1] for r in ordered]),
+        action_values=np.stack([r[2] for r in ordered], axis=1),
         delta_own=np.stack([r[3] for r in ordered], axis=1),
         delta_other=np.stack([r[4] for r in ordered], axis=1),
         own_objective=own, help_objective=helped, hinder_objective=hindered,
         steps=np.array(steps),
+        seconds=np.array([r[5] for r in ordered]),
     )
     if cache_dir is not None:
         Path(cache_dir).mkdir(parents=True, exist_ok=True)

@@ -21,6 +21,15 @@ class ModelFile:
     strengths: tuple[float, ...]
     alphas: tuple[float, ...]
     own_weight_when_social: float
+    action_temperature: float = 0.05
+    lapse: float = 0.05
+    objective_temperature: float = 0.05
+
+    @property
+    def policy(self) -> dict:
+        """The observer's model of the agents' noise (keyword arguments of the GSPI contraction)."""
+        return {"own_weight_when_social": self.own_weight_when_social, "action_temperature": self.action_temperature,
+                "lapse": self.lapse, "objective_temperature": self.objective_temperature}
 
 
 def _numbers(module, name: str, path: Path) -> tuple[float, ...]:
@@ -61,5 +70,16 @@ def load_model_file(path: str | Path | None = None) -> ModelFile:
     if any(f <= 0 for f in strengths):
         raise ModelError(f"{path}: STRENGTHS must be positive forces, got {strengths}")
     alphas = _numbers(module, "ALPHAS", path)
-    own = float(getattr(module, "OWN_WEIGHT_WHEN_SOCIAL", 0.0))
-    return ModelFile(path, model, strengths, alphas, own)
+    settings = {}
+    for attr, default, lo, hi in (("OWN_WEIGHT_WHEN_SOCIAL", 0.0, 0.0, math.inf), ("ACTION_TEMPERATURE", 0.05, 1e-9, math.inf),
+                                  ("LAPSE", 0.05, 0.0, 1.0 - 1e-9), ("OBJECTIVE_TEMPERATURE", 0.05, 1e-9, math.inf)):
+        value = getattr(module, attr, default)
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise ModelError(f"{path}: {attr} must be a number, got {value!r}") from None
+        if not lo <= value <= hi:
+            raise ModelError(f"{path}: {attr} = {value} is outside [{lo:g}, {hi:g}]")
+        settings[attr.lower()] = value
+    return ModelFile(path, model, strengths, alphas, settings["own_weight_when_social"],
+                     settings["action_temperature"], settings["lapse"], settings["objective_temperature"])

@@ -9,6 +9,8 @@ The contract with ``flatland infer``:
   (< 0 hinder, 0 neutral, > 0 help).
 - ``OWN_WEIGHT_WHEN_SOCIAL``: weight of a social agent's personal goal in Eq. 1 (0: it only helps/hinders,
   as the generator's social agents do).
+- ``ACTION_TEMPERATURE``, ``LAPSE`` (optional): how noisily the observer expects agents to follow the motion
+  planner's action values; ``OBJECTIVE_TEMPERATURE`` (optional) the softmax over plan values.
 - ``model(likelihood)``: one ``goal_<agent>``, ``strength_<agent>`` and ``alpha_<agent>`` categorical site per
   agent, each marked ``infer={"enumerate": "parallel"}``, and one ``numpyro.factor`` with
   ``likelihood(goals, strengths, alphas)`` — the planner-and-physics likelihood (Eq. 5) computed on the host.
@@ -21,6 +23,8 @@ import numpyro.distributions as dist
 STRENGTHS = (20.0, 30.0, 45.0)
 ALPHAS = (-1.0, 0.0, 1.0)
 OWN_WEIGHT_WHEN_SOCIAL = 0.0
+ACTION_TEMPERATURE = 0.05  # the observer's model of the agents: pi^a = (1 - LAPSE) softmax(Q / T) + LAPSE / 12
+LAPSE = 0.05
 
 ENUM = {"enumerate": "parallel"}
 

@@ -12,6 +12,8 @@ import numpyro.distributions as dist
 STRENGTHS = (20.0, 30.0, 45.0)
 ALPHAS = (-1.0, 0.0, 1.0)
 OWN_WEIGHT_WHEN_SOCIAL = 0.0
+ACTION_TEMPERATURE = 0.05  # the observer's model of the agents: pi^a = (1 - LAPSE) softmax(Q / T) + LAPSE / 12
+LAPSE = 0.05
 
 ENUM = {"enumerate": "parallel"}
 RELATIONSHIP_PRIOR = jnp.array([0.2, 0.3, 0.5])

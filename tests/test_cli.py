@@ -33,10 +33,12 @@ def test_simulate_is_reproducible(tmp_path):
     assert np.array_equal(a.frames.positions, b.frames.positions)
 
 
-def test_demo(tmp_path):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
-    for name in ("stimulus.npz", "stimulus.mp4", "keyframes.png"):
+def test_demo_quick(tmp_path):
+    assert main(["demo", "--out", str(tmp_path), "--quick"]) == 0
+    for name in ("stimulus.npz", "stimulus.mp4", "keyframes.png", "gspi/summary.json", "gspi/posterior.png",
+                 "gspi/timeline.png", "gspi/posterior.nc"):
         assert (tmp_path / name).stat().st_size > 0
+    assert load_stimulus(tmp_path / "stimulus.npz").ground_truth["relationship"] == "adversarial"
 
 
 def test_layouts_lists_catalogue(capsys):

@@ -40,6 +40,11 @@ class DistanceMap:
         _, (iy, ix) = distance_transform_edt(~free, return_indices=True)
         self._nearest_free = (iy * self.nx + ix).ravel()
         self._all_pairs: np.ndarray | None = None
+        self.unreachable = 5.0 * (scene.width + scene.height)  # "distance" between disconnected rooms
+
+    def connected(self, distance: float) -> bool:
+        """Whether a distance from these fields is a real path (not the disconnected-rooms stand-in)."""
+        return distance < 0.9 * self.unreachable
 
     # -- raw distances between cells -----------------------------------------------------------------------------
 
@@ -50,6 +55,8 @@ class DistanceMap:
             free_idx = np.flatnonzero(self.free.ravel())
             sub = self._graph[free_idx][:, free_idx]
             d_free = dijkstra(sub, directed=False)
+            # rooms with no door between them: a large finite distance keeps rewards finite and ordered
+            d_free[~np.isfinite(d_free)] = self.unreachable
             full = np.full(self.free.size, -1, dtype=np.int64)
             full[free_idx] = np.arange(len(free_idx))
             rows = full[self._nearest_free]

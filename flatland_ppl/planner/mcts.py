@@ -132,6 +132,8 @@ def search(sim: Simulator, root: WorldState, slot: int, strength: float, potenti
                 score = child.reward + gamma * child.value + config.exploration * math.sqrt(log_n / (child.n + 1))
                 if score > best_score:
                     best, best_score = child, score
+            if best is None:  # no finite score: nothing to refine below this node
+                break
             node = best
             path.append(node)
         if node.untried:

@@ -47,3 +47,22 @@ def test_cli_generate_tiny(tmp_path):
     stim = load_stimulus(out / "stim_00001.npz")
     assert stim.scene.layout in ("empty", "cross-doors-outer") and stim.ground_truth is not None
     assert main(["generate", "--n", "1", "--out", str(tmp_path / "h"), "--layouts", "nope"]) == 2
+
+
+def test_closed_rooms_give_finite_rewards_and_a_stimulus():
+    """A goal in a room with no door is unreachable: distances stay finite and the agent does not move."""
+    from physics import make_scene, reset
+
+    from flatland_ppl.generate import goal_reachable
+    from flatland_ppl.goals import Goal
+    from flatland_ppl.planner.potentials import Objective, Potential
+
+    scene = make_scene("split-v-closed", positions=((4.0, 10.0), (16.0, 10.0), (4.0, 15.0)))
+    state = reset(scene)
+    goal = Goal("on", 0, landmark=1)  # orange (west room) to green (north-east room)
+    assert not goal_reachable(scene, 0, goal, state.positions)
+    assert goal_reachable(scene, 0, Goal("on", 0, landmark=0), state.positions)
+    phi = Potential(scene, 0, Objective(goal, 0), state.positions, state.attached)(state.positions, state.attached)
+    assert np.isfinite(phi) and phi < -50
+    stim = generate_one(6, 100, GeneratorConfig(duration=1.0, n_simulations=20, max_depth=3))
+    assert stim.scene.layout == "split-v-closed" and np.isfinite(stim.frames.positions).all()

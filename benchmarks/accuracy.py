@@ -1,0 +1,104 @@
+"""GSPI accuracy against ground truth (issue #4) on held-out generated stimuli in the paper's set-up
+(2 agents, 1 object, 4 landmarks, 10 s, relationships mixed).
+
+Generates N stimuli (seed 100, never used elsewhere) with ``flatland_ppl.generate``, runs GSPI on each with
+``models/gspi.py`` (each result written to ``RESULTS_DIR/gspi/stim_XXXXX.json`` as it finishes; a rerun
+resumes), then reports:
+- goal: Pearson r between the posterior over the 12 goal labels and the one-hot true label (all stimuli x
+  agents x labels), and the accuracy of the MAP label;
+- relation: accuracy of the MAP relationship and r between P(neutral/friendly/adversarial) and the one-hot truth;
+- strength: r between E[f_0 - f_1] and the true difference, and the accuracy of the MAP comparison.
+Usage:  .venv/bin/python benchmarks/accuracy.py --n 30 --workers 2
+"""
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from flatland_ppl.generate import GeneratorConfig, generate
+from flatland_ppl.infer import run_gspi
+from flatland_ppl.posterior import RELATIONS, to_json
+from physics.stimulus import load_stimulus
+
+HERE = Path(__file__).parent
+
+
+def main(args):
+    root = Path(args.results_dir)
+    stim_dir = root / "stimuli"
+    generate(stim_dir, n=args.n, seed=100, config=GeneratorConfig(), workers=args.workers)
+    out_dir = root / "gspi"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for i in range(args.n):
+        path = out_dir / f"stim_{i:05d}.json"
+        if path.exists():
+            continue
+        stim = load_stimulus(stim_dir / f"stim_{i:05d}.npz")
+        t = time.perf_counter()
+        summary, _, _ = run_gspi(stim, beta=args.beta, simulations=args.simulations, depth=args.depth,
+                                 workers=args.workers, stride=args.stride, cache_dir=root / "cache", progress=False)
+        payload = to_json(summary)
+        payload["seconds"] = time.perf_counter() - t
+        payload["ground_truth"] = stim.ground_truth
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(payload))
+        os.replace(tmp, path)
+        print(f"stimulus {i}: {payload['seconds']:.1f} s; MAP {payload['map_hypothesis']['goals']} "
+              f"truth {stim.ground_truth['outcomes']['goal_labels']}", flush=True)
+    rows = [json.loads((out_dir / f"stim_{i:05d}.json").read_text()) for i in range(args.n)]
+    goal_p, goal_t, goal_hit = [], [], []
+    rel_p, rel_t, rel_hit = [], [], []
+    diff_e, diff_t, cmp_hit = [], [], []
+    for r in rows:
+        truth = r["ground_truth"]
+        for k, (name, agent) in enumerate(r["agents"].items()):
+            labels = list(agent["goal_probs"])
+            p = np.array(list(agent["goal_probs"].values()))
+            true = truth["outcomes"]["goal_labels"][k]
+            goal_p += list(p)
+            goal_t += [float(label == true) for label in labels]
+            goal_hit.append(labels[int(np.argmax(p))] == true)
+        p = np.array([r["relationship"][c] for c in RELATIONS])
+        rel_p += list(p)
+        rel_t += [float(c == truth["relationship"]) for c in RELATIONS]
+        rel_hit.append(RELATIONS[int(np.argmax(p))] == truth["relationship"])
+        d = truth["strengths"][0] - truth["strengths"][1]
+        diff_e.append(r["strength"]["expected_difference"])
+        diff_t.append(d)
+        probs = [r["strength"]["p_stronger"], r["strength"]["p_same"], r["strength"]["p_weaker"]]
+        cmp_hit.append(int(np.argmax(probs)) == (0 if d > 0 else 1 if d == 0 else 2))
+    result = {
+        "n_stimuli": args.n,
+        "goal_correlation": float(np.corrcoef(goal_p, goal_t)[0, 1]),
+        "goal_map_accuracy": float(np.mean(goal_hit)),
+        "relation_accuracy": float(np.mean(rel_hit)),
+        "relation_correlation": float(np.corrcoef(rel_p, rel_t)[0, 1]),
+        "strength_correlation": float(np.corrcoef(diff_e, diff_t)[0, 1]),
+        "strength_comparison_accuracy": float(np.mean(cmp_hit)),
+        "paper_humans_vs_ground_truth": {"goal": 0.73, "relation": 0.77, "strength": 0.71},
+        "seconds_per_stimulus_mean": float(np.mean([r["seconds"] for r in rows])),
+        "settings": {"beta": args.beta, "simulations": args.simulations, "depth": args.depth, "stride": args.stride,
+                     "model": "models/gspi.py"},
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        "command": f"benchmarks/accuracy.py --n {args.n} --workers {args.workers} --stride {args.stride}",
+    }
+    (HERE / "results").mkdir(exist_ok=True)
+    (HERE / "results" / "accuracy.json").write_text(json.dumps(result, indent=1))
+    print(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=30)
+    parser.add_argument("--workers", type=int, default=os.cpu_count())
+    parser.add_argument("--beta", type=float, default=20.0)
+    parser.add_argument("--simulations", type=int, default=48)
+    parser.add_argument("--depth", type=int, default=4)
+    parser.add_argument("--stride", type=int, default=1)
+    parser.add_argument("--results-dir", default=str(HERE / "work" / "accuracy"))
+    main(parser.parse_args())

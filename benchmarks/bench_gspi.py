@@ -1,0 +1,80 @@
+"""Speed of GSPI on one 10 s stimulus over the default grid (issue #4): 10 goals x 3 strengths x 3 alpha per
+agent, both agents = 8,100 hypotheses, with the time broken down into planner tables, physics predictions and
+the contraction + enumeration.
+
+Usage:  .venv/bin/python benchmarks/bench_gspi.py --workers 2 [--simulations 48 --depth 4]
+"""
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from flatland_ppl.generate import demo_stimulus
+from flatland_ppl.gspi import GSPILikelihood, log_likelihood_grid
+from flatland_ppl.inference import enumerate_model
+from flatland_ppl.likelihood import TableSettings, compute_tables
+from flatland_ppl.model_file import load_model_file
+
+
+def main(args):
+    stim = demo_stimulus()
+    mf = load_model_file(None)
+    settings = TableSettings(strengths=mf.strengths, n_simulations=args.simulations, max_depth=args.depth,
+                             stride=args.stride)
+    t0 = time.perf_counter()
+    tables = compute_tables(stim, settings, workers=args.workers, progress=False)
+    tables_wall = time.perf_counter() - t0
+    physics_cpu, planner_cpu = tables.seconds.sum(axis=0)
+    host = {k: np.asarray(v) for k, v in tables._asdict().items()}
+    grid = jax.jit(lambda tb: log_likelihood_grid(tb, mf.alphas))
+    grid(host).block_until_ready()  # compile once
+    t1 = time.perf_counter()
+    for _ in range(args.repeat):
+        grid(host).block_until_ready()
+    contraction = (time.perf_counter() - t1) / args.repeat
+    scene = stim.scene
+    from flatland_ppl.goals import personal_goals
+
+    labels = [[g.label(scene, a) for g in personal_goals(scene, a)] for a in scene.agent_indices]
+    lik = GSPILikelihood(lambda: tables, n_goals=10, strengths=mf.strengths, alphas=mf.alphas,
+                         agent_names=[scene.entities[a].name for a in scene.agent_indices], goal_labels=labels)
+    t2 = time.perf_counter()
+    result = enumerate_model(mf.model, lik)
+    enumeration = time.perf_counter() - t2
+    total = tables_wall + enumeration
+    out = {
+        "hypotheses": int(result.posterior.size),
+        "decision_steps": int(len(tables.steps)),
+        "total_seconds": total,
+        "tables_wall_seconds": tables_wall,
+        "physics_predictions_cpu_seconds": float(physics_cpu),
+        "planner_queries_cpu_seconds": float(planner_cpu),
+        "contraction_seconds_jit": contraction,
+        "enumeration_seconds_including_trace": enumeration,
+        "video_seconds": stim.duration,
+        "settings": {"simulations": args.simulations, "depth": args.depth, "stride": args.stride,
+                     "workers": args.workers, "strengths": mf.strengths, "alphas": mf.alphas},
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        "command": f"benchmarks/bench_gspi.py --workers {args.workers} --simulations {args.simulations} "
+                   f"--depth {args.depth} --stride {args.stride}",
+    }
+    path = Path(__file__).parent / "results" / "gspi_speed.json"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(json.dumps(out, indent=1))
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workers", type=int, default=os.cpu_count())
+    parser.add_argument("--simulations", type=int, default=48)
+    parser.add_argument("--depth", type=int, default=4)
+    parser.add_argument("--stride", type=int, default=1)
+    parser.add_argument("--repeat", type=int, default=3)
+    main(parser.parse_args())

@@ -1,0 +1,110 @@
+"""Write benchmarks/RESULTS.md from the JSON files the benchmark scripts leave in benchmarks/results/.
+
+Nothing in RESULTS.md is typed by hand: each table is read from a results file, which names the command and
+the machine that produced it.   Usage:  .venv/bin/python benchmarks/report.py
+"""
+
+import json
+from pathlib import Path
+
+HERE = Path(__file__).parent
+RESULTS = HERE / "results"
+
+
+def load(name):
+    path = RESULTS / name
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def fmt(x, digits=2):
+    return "—" if x is None else f"{x:.{digits}f}" if isinstance(x, float) else str(x)
+
+
+def section_render(r):
+    if not r:
+        return []
+    return ["## Rendering (issue #2)", "", f"`{r['command']}` on {r['machine']}", "",
+            "| | seconds |", "|---|---|",
+            f"| render {r['frames']} frames at {r['size']} px (best) | {fmt(r['render_best'])} |",
+            f"| encode mp4 (best) | {fmt(r['encode_best'])} |",
+            f"| total (best) | {fmt(r['total_best'])} |", ""]
+
+
+def section_planner(r):
+    if not r:
+        return []
+    return ["## Planning agents: speed (issue #3)", "", f"`{r['command']}` on {r['machine']} (one core)", "",
+            "| measure | value |", "|---|---|",
+            f"| seconds to generate one 10 s two-agent stimulus (mean / max) | {fmt(r['seconds_per_stimulus_mean'])}"
+            f" / {fmt(r['seconds_per_stimulus_max'])} (target ≤ 30) |",
+            f"| agent planner decisions per second | {fmt(r['agent_decisions_per_second'], 1)} |",
+            f"| share of time in physics (restore + decision step + snapshot) | {fmt(r['physics_fraction'])} |",
+            f"| share in search overhead (tree, potentials, A*) | {fmt(1 - r['physics_fraction'])} |",
+            f"| MCTS settings | {r['settings']['n_simulations']} simulations, depth {r['settings']['max_depth']} |", ""]
+
+
+def section_behaviour(r):
+    if not r:
+        return []
+    s = r["social"]
+    rows = ["## Planning agents: behaviour (issue #3)", "", f"`{r['command']}` on {r['machine']}", "",
+            f"Neutral agents with reachable, non-conflicting goals reach them within 10 s in "
+            f"**{100 * r['neutral']['success_rate']:.0f} %** of {r['neutral']['n_agents']} agents (target ≥ 90 %).", "",
+            "Purple pursues its goal; orange, in the same scene with the same seeds, is:", "",
+            "| orange | purple's goal succeeds | mean time to success (s) |", "|---|---|---|"]
+    for cond in ("idle", "neutral", "help", "hinder"):
+        c = s[cond]
+        rows.append(f"| {cond} | {100 * c['success_rate']:.0f} % of {c['n']} | {fmt(c['mean_success_seconds'])} |")
+    rows += ["", f"Paired over scenes: with a helper the goal succeeded no later than without help in "
+                 f"{100 * s['help_sooner_or_same_fraction']:.0f} % of scenes; with a hinderer no sooner in "
+                 f"{100 * s['hinder_later_or_same_fraction']:.0f} %.", ""]
+    return rows
+
+
+def section_accuracy(r):
+    if not r:
+        return []
+    p = r["paper_humans_vs_ground_truth"]
+    return ["## GSPI accuracy against ground truth (issue #4)", "",
+            f"`{r['command']}` on {r['machine']}; {r['n_stimuli']} held-out generated stimuli, model "
+            f"`{r['settings']['model']}`, β = {r['settings']['beta']}, {r['settings']['simulations']} MCTS "
+            f"simulations of depth {r['settings']['depth']} per query.", "",
+            "| measure | GSPI | paper: humans vs ground truth |", "|---|---|---|",
+            f"| goal: r(posterior over 12 labels, true label) | {fmt(r['goal_correlation'])} | {p['goal']} |",
+            f"| goal: MAP label accuracy | {fmt(r['goal_map_accuracy'])} | |",
+            f"| relation: MAP accuracy | {fmt(r['relation_accuracy'])} | |",
+            f"| relation: r(P(relation), truth) | {fmt(r['relation_correlation'])} | {p['relation']} |",
+            f"| strength: r(E[f_i − f_j], true difference) | {fmt(r['strength_correlation'])} | {p['strength']} |",
+            f"| strength: MAP comparison accuracy | {fmt(r['strength_comparison_accuracy'])} | |",
+            f"| seconds per stimulus (mean) | {fmt(r['seconds_per_stimulus_mean'], 1)} | |", ""]
+
+
+def section_gspi_speed(r):
+    if not r:
+        return []
+    return ["## GSPI speed (issue #4)", "", f"`{r['command']}` on {r['machine']}", "",
+            f"One {r['video_seconds']:.0f} s stimulus, {r['decision_steps']} decision steps, "
+            f"{r['hypotheses']:,} hypotheses:", "",
+            "| part | seconds |", "|---|---|",
+            f"| **total (wall)** | **{fmt(r['total_seconds'], 1)}** (target ≤ 120; video ≤ 10) |",
+            f"| likelihood tables (wall, {r['settings']['workers']} workers) | {fmt(r['tables_wall_seconds'], 1)} |",
+            f"| of which planner queries (CPU, summed over workers) | {fmt(r['planner_queries_cpu_seconds'], 1)} |",
+            f"| of which physics predictions (CPU, summed) | {fmt(r['physics_predictions_cpu_seconds'], 1)} |",
+            f"| contraction over all hypotheses (jit, per call) | {fmt(r['contraction_seconds_jit'], 3)} |",
+            f"| enumeration incl. model trace | {fmt(r['enumeration_seconds_including_trace'], 2)} |", ""]
+
+
+def main():
+    lines = ["# Benchmark results", "", "Generated by `benchmarks/report.py` from `benchmarks/results/*.json`; each "
+             "section names the command that produced it. Speed is measured here, never in tests.", ""]
+    lines += section_render(load("render.json"))
+    lines += section_planner(load("planner.json"))
+    lines += section_behaviour(load("behaviour.json"))
+    lines += section_gspi_speed(load("gspi_speed.json"))
+    lines += section_accuracy(load("accuracy.json"))
+    (HERE / "RESULTS.md").write_text("\n".join(lines))
+    print(f"wrote {HERE / 'RESULTS.md'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,19 @@
+"""Run every benchmark (long: about an hour on 2 cores) and regenerate benchmarks/RESULTS.md."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).parent
+COMMANDS = [
+    ["bench_render.py", "--frames", "300", "--size", "480", "--repeat", "3"],
+    ["bench_planner.py", "--stimuli", "4"],
+    ["behaviour.py", "--neutral", "50", "--social", "30"],
+    ["bench_gspi.py"],
+    ["accuracy.py", "--n", "30"],
+]
+
+for cmd in COMMANDS:
+    print("$", " ".join(cmd), flush=True)
+    subprocess.run([sys.executable, str(HERE / cmd[0]), *cmd[1:]], check=True)
+subprocess.run([sys.executable, str(HERE / "report.py")], check=True)
