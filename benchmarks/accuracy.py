@@ -1,7 +1,7 @@
 """GSPI accuracy against ground truth (issue #4) on held-out generated stimuli in the paper's set-up
 (2 agents, 1 object, 4 landmarks, 10 s, relationships mixed).
 
-Generates N stimuli (seed 100, never used elsewhere) with ``flatland_ppl.generate``, runs GSPI on each with
+Generates N stimuli (seed 200, never used elsewhere, nor for choosing settings) with ``flatland_ppl.generate``, runs GSPI on each with
 ``models/gspi.py`` (each result written to ``RESULTS_DIR/gspi/stim_XXXXX.json`` as it finishes; a rerun
 resumes), then reports:
 - goal: Pearson r between the posterior over the 12 goal labels and the one-hot true label (all stimuli x
@@ -31,7 +31,7 @@ HERE = Path(__file__).parent
 def main(args):
     root = Path(args.results_dir)
     stim_dir = root / "stimuli"
-    generate(stim_dir, n=args.n, seed=100, config=GeneratorConfig(), workers=args.workers)
+    generate(stim_dir, n=args.n, seed=200, config=GeneratorConfig(), workers=args.workers)
     out_dir = root / "gspi"
     out_dir.mkdir(parents=True, exist_ok=True)
     for i in range(args.n):
