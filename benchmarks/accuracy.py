@@ -48,7 +48,7 @@ def main(args):
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(payload))
         os.replace(tmp, path)
-        print(f"stimulus {i}: {payload['seconds']:.1f} s; MAP {payload['map_hypothesis']['goals']} "
+        print(f"stimulus {i}: {payload['seconds']:.1f} s; MAP {[a['map_goal'] for a in payload['agents'].values()]} "
               f"truth {stim.ground_truth['outcomes']['goal_labels']}", flush=True)
     rows = [json.loads((out_dir / f"stim_{i:05d}.json").read_text()) for i in range(args.n)]
     goal_p, goal_t, goal_hit = [], [], []

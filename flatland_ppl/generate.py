@@ -37,7 +37,12 @@ class GeneratorConfig:
     agent_radius: tuple[float, float] = (0.8, 1.0)
     object_radius: tuple[float, float] = (0.8, 1.2)
     strength_levels: tuple[float, ...] = (20.0, 30.0, 45.0)
-    alpha_levels: tuple[float, ...] = (-1.0, 0.0, 1.0)  # each alpha_ij drawn independently and uniformly
+    alpha_levels: tuple[float, ...] = (-1.0, 0.0, 1.0)
+    # "one": at most one agent is social: alpha = (a, 0) or (0, a) with a drawn from alpha_levels and the social
+    # agent drawn uniformly, so the pair is neutral / friendly / adversarial with P = 1/3 each (for the default
+    # levels) and the helped or hindered goal is one the other agent pursues. "independent": every alpha_ij
+    # drawn independently from alpha_levels.
+    social: str = "one"
     require_reachable: bool = False  # resample goals until reachable (geodesically connected)
     social_own_weight: float = 0.0  # weight of a social agent's personal goal (0: it only helps or hinders)
     n_simulations: int = 100
@@ -47,6 +52,8 @@ class GeneratorConfig:
         unknown = [n for n in self.layouts if n not in LAYOUTS]
         if unknown:
             raise ValueError(f"generator: unknown layout(s) {', '.join(unknown)}")
+        if self.social not in ("one", "independent"):
+            raise ValueError(f"generator: social must be 'one' or 'independent', got {self.social!r}")
         if self.duration <= 0 or not self.strength_levels or not self.alpha_levels or not self.layouts:
             raise ValueError("generator: duration must be > 0 and the level lists non-empty")
 
@@ -94,8 +101,12 @@ def sample_setup(rng: np.random.Generator, config: GeneratorConfig):
         if config.require_reachable and not all(goal_reachable(scene, a, g, pos) for a, g in zip(agents, goals)):
             continue
         strengths = [float(rng.choice(config.strength_levels)) for _ in agents]
-        alphas = [[0.0 if i == j else float(rng.choice(config.alpha_levels)) for j in range(len(agents))]
-                  for i in range(len(agents))]
+        m = len(agents)
+        if config.social == "independent":
+            alphas = [[0.0 if i == j else float(rng.choice(config.alpha_levels)) for j in range(m)] for i in range(m)]
+        else:
+            level, who = float(rng.choice(config.alpha_levels)), int(rng.integers(m))
+            alphas = [[level if (i == who and j != i) else 0.0 for j in range(m)] for i in range(m)]
         minds = tuple(AgentMind(g, f, tuple(a), own_weight=config.social_own_weight if any(a) else 1.0)
                       for g, f, a in zip(goals, strengths, alphas))
         return scene, minds

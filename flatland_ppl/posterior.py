@@ -78,7 +78,11 @@ def summarise(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, alphas,
         p = np.exp(c - np.logaddexp.reduce(c.ravel()))
         timeline.append(label_probs(p, alphas)[0])
     best = np.unravel_index(int(np.argmax(post)), post.shape)
-    map_h = {"goals": [goal_labels[0][best[0]], goal_labels[1][best[3]]],
+    def label(goal_index, alpha, agent):  # the 12-way label of an agent in the MAP cell
+        return "help" if alpha > 0 else "hinder" if alpha < 0 else goal_labels[agent][goal_index]
+
+    map_h = {"goal_labels": [label(best[0], alphas_arr[best[2]], 0), label(best[3], alphas_arr[best[5]], 1)],
+             "personal_goals": [goal_labels[0][best[0]], goal_labels[1][best[3]]],
              "strengths": [float(f[best[1]]), float(f[best[4]])],
              "alphas": [float(alphas_arr[best[2]]), float(alphas_arr[best[5]])], "probability": float(post[best])}
     return GSPISummary(tuple(agent_names), tuple(tuple(g) for g in goal_labels), probs, entropy, rel, tuple(strengths),

@@ -229,3 +229,25 @@ def test_goal_site_counts_are_checked(tiny_stimulus, tmp_path, capsys):
     assert main(["infer", str(tiny_stimulus), "--model", str(path), "--out", str(tmp_path / "o"),
                  "--simulations", "4", "--depth", "1", "--workers", "1"]) == 2
     assert "indexes a grid of 10" in capsys.readouterr().err
+
+
+def test_enumeration_matches_brute_force_on_a_real_stimulus(tiny_stimulus, tmp_path):
+    """The same check with tables computed by the planner and physics from a generated stimulus."""
+    from flatland_ppl.goals import personal_goals
+    from flatland_ppl.likelihood import TableSettings, compute_tables
+    from physics.stimulus import load_stimulus
+
+    path = tmp_path / "small.py"
+    path.write_text(SMALL_MODEL)
+    mf = load_model_file(path)
+    stim = load_stimulus(tiny_stimulus)
+    tables = compute_tables(stim, TableSettings(strengths=mf.strengths, n_simulations=6, max_depth=2), workers=1,
+                            progress=False)
+    scene = stim.scene
+    lik = GSPILikelihood(lambda: tables, n_goals=G, strengths=mf.strengths, alphas=mf.alphas,
+                         agent_names=[scene.entities[a].name for a in scene.agent_indices],
+                         goal_labels=[[g.label(scene, a) for g in personal_goals(scene, a)] for a in scene.agent_indices],
+                         **mf.policy)
+    exact, brute = enumerate_model(mf.model, lik), brute_force(mf.model, lik)
+    np.testing.assert_allclose(exact.log_joint, brute.log_joint, rtol=1e-12, atol=1e-9)
+    assert exact.log_evidence == pytest.approx(brute.log_evidence, rel=1e-12)
