@@ -19,7 +19,6 @@ import json
 import os
 import platform
 import time
-from dataclasses import replace
 from multiprocessing import get_context
 from pathlib import Path
 

@@ -13,7 +13,6 @@ import platform
 import time
 from pathlib import Path
 
-import numpy as np
 
 from physics import Simulator, reset
 from flatland_ppl.generate import GeneratorConfig, sample_setup, stimulus_seed

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -22,7 +21,7 @@ from physics.build import DEFAULT_ENTITIES
 from physics.stimulus import Stimulus, StimulusError, load_stimulus, save_stimulus
 
 from .agents import run_episode
-from .goals import Goal, personal_goals, relationship
+from .goals import Goal, personal_goals
 from .planner.hierarchical import AgentMind, PlannerConfig
 from .planner.mcts import MCTSConfig
 from .planner.potentials import geometry

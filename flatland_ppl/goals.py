@@ -5,9 +5,10 @@ agent touching another entity (``Touching(i, e)``). With 2 agents, 1 object and 
 personal goals per agent; with "help" and "hinder" these are the paper's 12 goal labels.
 
 The reward of a goal is shaped by the wall-aware distance (``flatland_ppl.planner.distance``):
-R(s, g) = -D_g(s) / distance_scale, where D_g is the cost-to-go of the goal's best symbolic plan
-(``flatland_ppl.planner.symbolic``); R = 0 exactly when the goal is achieved. The social reward of agent i is
-R_i(s, a) = R(s, g_i) + sum_j alpha_ij R(s, g_j) - C(a).
+R(s, g) = -D_g(s), where D_g is the cost-to-go of the goal's best symbolic plan (``planner/potentials.py``);
+R = 0 exactly when the goal is achieved. The social reward of agent i (Eq. 1),
+R_i(s, a) = R(s, g_i) + sum_j alpha_ij R(s, g_j) - C(a), is what plan selection scores along each candidate
+plan (``planner/hierarchical.py``); C(a) is ``ACTION_COSTS``, charged by the motion planner.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from physics import Action, SceneSpec
+from physics import SceneSpec
 
 ON = "on"
 TOUCH = "touch"
@@ -83,25 +84,9 @@ def goal_labels(scene: SceneSpec, agent: int) -> tuple[str, ...]:
     return tuple(g.label(scene, agent) for g in personal_goals(scene, agent)) + SOCIAL_LABELS
 
 
-def relationship(alpha: float) -> str:
-    """neutral / friendly / adversarial from the sign of alpha_ij."""
-    return "friendly" if alpha > 0 else "adversarial" if alpha < 0 else "neutral"
-
-
 #: C(a): a small cost per decision step for exerting force or acting; none for doing nothing.
 ACTION_COSTS = np.array([0.02] * 8 + [0.01, 0.0, 0.01, 0.01])
 ACTION_COSTS.setflags(write=False)
 
 
-def action_cost(action: int) -> float:
-    """C(a) of the paper's Eq. 1."""
-    return float(ACTION_COSTS[int(action)])
-
-
-def social_reward(own: float, others: dict[int, float], alpha: dict[int, float], action: int) -> float:
-    """Eq. 1: R_i = R(s, g_i) + sum_j alpha_ij R(s, g_j) - C(a); ``others``/``alpha`` keyed by agent j."""
-    return own + sum(alpha.get(j, 0.0) * r for j, r in others.items()) - action_cost(action)
-
-
-__all__ = ["ON", "TOUCH", "Goal", "personal_goals", "goal_labels", "relationship", "ACTION_COSTS", "action_cost",
-           "social_reward"]
+__all__ = ["ON", "TOUCH", "Goal", "personal_goals", "goal_labels", "ACTION_COSTS"]

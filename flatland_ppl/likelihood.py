@@ -33,7 +33,7 @@ import numpy as np
 from physics import N_ACTIONS, SceneSpec, Simulator
 from physics.stimulus import Stimulus
 
-from .goals import Goal, personal_goals
+from .goals import personal_goals
 from .planner.hierarchical import PlannerConfig
 from .planner.mcts import MCTSConfig, distinct_actions, search
 from .planner.potentials import Objective, Potential

@@ -16,7 +16,6 @@ from scipy.ndimage import distance_transform_edt
 from scipy.sparse.csgraph import dijkstra
 
 from physics import SceneSpec
-from physics.scene import segment_distance
 
 
 class DistanceMap:

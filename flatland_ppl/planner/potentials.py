@@ -22,7 +22,7 @@ import numpy as np
 
 from physics import SceneSpec
 
-from ..goals import ON, TOUCH, Goal
+from ..goals import ON, Goal
 from .distance import distance_map, sample_point
 from .symbolic import Problem, SubGoal, astar
 

@@ -1,6 +1,5 @@
 """GSPI: the tensor contraction against explicit loops, enumeration against brute force, priors, the CLI."""
 
-import itertools
 import json
 import textwrap
 
