@@ -74,8 +74,9 @@ def plot_timeline(summary: GSPISummary, path: Path, *, keyframes: np.ndarray | N
     if keyframes is not None:
         ax = axes[0]
         width = end / len(keyframes)
-        for img, tk in zip(keyframes, keyframe_times):
-            ax.imshow(img, extent=(tk - width / 2, tk + width / 2, 0, 1), aspect="auto")
+        for k, (img, tk) in enumerate(zip(keyframes, keyframe_times)):  # evenly spaced slots, captioned with time
+            ax.imshow(img, extent=(k * width + 0.04 * width, (k + 1) * width - 0.04 * width, 0.12, 1), aspect="auto")
+            ax.text((k + 0.5) * width, 0.0, f"t = {tk:.1f} s", ha="center", va="bottom", fontsize=8)
         ax.set_xlim(0, end)
         ax.set_ylim(0, 1)
         ax.axis("off")
