@@ -25,6 +25,8 @@ from flatland_ppl.infer import run_gspi
 from flatland_ppl.posterior import RELATIONS, to_json
 from physics.stimulus import load_stimulus
 
+from results_io import save_result
+
 HERE = Path(__file__).parent
 
 
@@ -87,8 +89,7 @@ def main(args):
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "command": f"benchmarks/accuracy.py --n {args.n} --workers {args.workers} --stride {args.stride}",
     }
-    (HERE / "results").mkdir(exist_ok=True)
-    (HERE / "results" / "accuracy.json").write_text(json.dumps(result, indent=1))
+    save_result("accuracy", result)
     print(json.dumps(result, indent=1))
 
 

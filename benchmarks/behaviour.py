@@ -20,13 +20,14 @@ import os
 import platform
 import time
 from multiprocessing import get_context
-from pathlib import Path
 
 import numpy as np
 
 from flatland_ppl.agents import run_episode
 from flatland_ppl.generate import GeneratorConfig, sample_setup, stimulus_seed
 from flatland_ppl.planner.hierarchical import AgentMind
+
+from results_io import save_result
 
 CONFIG = GeneratorConfig(alpha_levels=(0.0,), require_reachable=True)
 
@@ -81,9 +82,7 @@ def main(args):
     result["seconds"] = time.perf_counter() - t0
     result["machine"] = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
     result["command"] = f"benchmarks/behaviour.py --neutral {args.neutral} --social {args.social} --workers {args.workers}"
-    out = Path(__file__).parent / "results" / "behaviour.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
+    save_result("behaviour", result)
     print(json.dumps(result, indent=1))
 
 

@@ -10,7 +10,6 @@ import json
 import os
 import platform
 import time
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -20,6 +19,8 @@ from flatland_ppl.gspi import GSPILikelihood, log_likelihood_grid
 from flatland_ppl.inference import enumerate_model
 from flatland_ppl.likelihood import TableSettings, compute_tables
 from flatland_ppl.model_file import load_model_file
+
+from results_io import save_result
 
 
 def main(args):
@@ -64,9 +65,7 @@ def main(args):
         "command": f"benchmarks/bench_gspi.py --workers {args.workers} --simulations {args.simulations} "
                    f"--depth {args.depth} --stride {args.stride}",
     }
-    path = Path(__file__).parent / "results" / "gspi_speed.json"
-    path.parent.mkdir(exist_ok=True)
-    path.write_text(json.dumps(out, indent=1))
+    save_result("gspi_speed", out)
     print(json.dumps(out, indent=1))
 
 

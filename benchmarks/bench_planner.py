@@ -11,12 +11,13 @@ import json
 import os
 import platform
 import time
-from pathlib import Path
 
 
 from physics import Simulator, reset
 from flatland_ppl.generate import GeneratorConfig, sample_setup, stimulus_seed
 from flatland_ppl.agents import run_episode
+
+from results_io import save_result
 
 
 def transition_cost(scene, repeat=3000):
@@ -60,9 +61,7 @@ def main(args):
         "rows": rows,
         "command": f"benchmarks/bench_planner.py --stimuli {args.stimuli} --seed {args.seed}",
     }
-    out = Path(__file__).parent / "results" / "planner.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
+    save_result("planner", result)
     print(json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=1))
 
 

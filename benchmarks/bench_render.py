@@ -11,7 +11,6 @@ The target is a 300-frame video at size 480 rendered and encoded in about 2 s or
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
@@ -25,6 +24,8 @@ import numpy as np
 
 from physics import DEFAULT_PARAMS, default_scene, rollout
 from physics.render import render_frames, write_video
+
+from results_io import save_result
 
 
 def parse_args(args: list[str] | None) -> argparse.Namespace:
@@ -90,9 +91,7 @@ def main(args: list[str] | None = None) -> int:
               "total_cold": render_times[0] + encode_times[0],
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
               "command": "benchmarks/bench_render.py " + " ".join(args or [])}
-    out = Path(__file__).parent / "results" / "render.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
+    save_result("render", result)
     return 0
 
 
