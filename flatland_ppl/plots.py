@@ -40,7 +40,7 @@ def plot_posterior(summary: GSPISummary, path: Path, *, truth: dict | None = Non
             ax.get_yticklabels()[j].set_fontweight("bold")
             ax.plot([summary.goal_label_probs[k, j]], [y[j]], marker="*", color="black", ms=12, ls="none",
                     label="ground truth")
-            ax.legend(loc="lower right", fontsize=8)
+            ax.legend(loc="best", fontsize=8)
     ax = axes[m]
     ax.bar(RELATIONS, summary.relationship_probs, color=["#999999", "#4daf4a", "#e41a1c"])
     ax.set_ylim(0, 1)
@@ -52,7 +52,7 @@ def plot_posterior(summary: GSPISummary, path: Path, *, truth: dict | None = Non
     words = [f"{summary.agent_names[0]}\n{c}" if c != "same" else "same" for c in COMPARISONS]
     ax.bar(words, summary.strength_comparison_probs, color="#377eb8")
     ax.set_ylim(0, 1)
-    ax.set_title(f"strength  E[Δf] = {summary.strength_difference_mean:+.1f}")
+    ax.set_title(f"strength\nE[f₀ − f₁] = {summary.strength_difference_mean:+.1f}", fontsize=10)
     ax.tick_params(axis="x", labelsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
