@@ -47,8 +47,7 @@ def run_episode(scene: SceneSpec, minds: tuple[AgentMind, ...], rng_key: np.rand
             transitions += r.n_transitions
         if labels is None:
             labels = tuple(tuple(o.label(scene, agents[k]) for o in r.objectives) for k, r in enumerate(results))
-        world.restore(state)
-        frames.append(world.advance(acts, strengths, record=True))
+        frames.append(world.advance(acts, strengths, record=True))  # planners use their own simulator
         actions.append(acts)
         chosen.append(picks)
         subgoals.append(subs)

@@ -98,8 +98,6 @@ class GSPILikelihood:
         self.alphas = tuple(alphas)
         self.agent_names = tuple(agent_names)
         self.goal_labels = tuple(tuple(g) for g in goal_labels)
-        self.own_weight_when_social = own_weight_when_social
-        self.objective_temperature = objective_temperature
         self.policy = {"own_weight_when_social": own_weight_when_social,
                        "objective_temperature": objective_temperature,
                        "action_temperature": action_temperature, "lapse": lapse, "beta": beta}

@@ -23,7 +23,7 @@ from .goals import goal_labels, personal_goals
 from .gspi import GSPILikelihood, step_log_likelihoods
 from .inference.enumerate import ModelError, enumerate_model
 from .likelihood import TableSettings, compute_tables
-from .model_file import load_model_file
+from .model_file import ModelFile, load_model_file
 from .posterior import GENERIC_LABELS, RELATIONS, GSPISummary, plain_language, summarise, to_json
 
 METHODS = ("enum", "smc")
@@ -33,11 +33,11 @@ def site_names(agent_names) -> list[str]:
     return [f"{kind}_{name}" for name in agent_names for kind in ("goal", "strength", "alpha")]
 
 
-def run_gspi(stim: Stimulus, *, model_path=None, beta: float = 20.0, stride: int = 1, simulations: int = 48,
+def run_gspi(stim: Stimulus, *, model=None, beta: float = 20.0, stride: int = 1, simulations: int = 48,
              depth: int = 4, workers: int | None = None, seed: int = 0, cache_dir: Path | None = None,
              progress: bool = True):
-    """(summary, enumeration result in grid order, likelihood) of one stimulus."""
-    mf = load_model_file(model_path)
+    """(summary, enumeration result, model file) of one stimulus; ``model`` is a ModelFile or a path."""
+    mf = model if isinstance(model, ModelFile) else load_model_file(model)
     scene = stim.scene
     agents = scene.agent_indices
     if len(agents) != 2:
@@ -49,9 +49,7 @@ def run_gspi(stim: Stimulus, *, model_path=None, beta: float = 20.0, stride: int
     lik = GSPILikelihood(lambda: compute_tables(stim, settings, workers=workers, cache_dir=cache_dir,
                                                 progress=progress),
                          n_goals=len(personal[0]), strengths=mf.strengths, alphas=mf.alphas, agent_names=names,
-                         goal_labels=personal, own_weight_when_social=mf.own_weight_when_social,
-                         objective_temperature=mf.objective_temperature, action_temperature=mf.action_temperature,
-                         lapse=mf.lapse, beta=beta)
+                         goal_labels=personal, beta=beta, **mf.policy)
     try:
         result = enumerate_model(mf.model, lik)
     except ModelError as err:
@@ -174,7 +172,7 @@ def cmd_infer(args) -> int:
         raise CLIError("--method smc is not available yet (it arrives with the SMC issue); use --method enum")
     stim = load_stimulus(args.stimulus)
     mf = load_model_file(args.model)  # fail early, before any planning
-    summary, result, mf = run_gspi(stim, model_path=mf.path, beta=args.beta, stride=args.stride,
+    summary, result, mf = run_gspi(stim, model=mf, beta=args.beta, stride=args.stride,
                                    simulations=args.simulations, depth=args.depth, workers=args.workers,
                                    seed=args.seed, cache_dir=args.out / "cache")
     dt = to_datatree(summary, result, mf, draws=args.draws, seed=args.seed)

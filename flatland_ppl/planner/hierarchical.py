@@ -106,6 +106,7 @@ def plan(scene: SceneSpec, state: WorldState, slot: int, minds: tuple[AgentMind,
     for j, other in enumerate(minds):
         if j != slot and j < len(me.alpha) and me.alpha[j] != 0:
             own_r[j] = Potential(scene, agents[j], Objective(other.goal, agents[j]), state.positions, state.attached)
+    r_now = {j: r(state.positions, state.attached) for j, r in own_r.items()}
     values, by_objective, subgoals, transitions = [], [], [], 0
     for obj in objectives:
         potential, result = query_objective(scene, state, slot, obj, me.strength, rng_key, config=config)
@@ -114,7 +115,7 @@ def plan(scene: SceneSpec, state: WorldState, slot: int, minds: tuple[AgentMind,
         u = 0.0
         for j, r in own_r.items():
             weight = me.own_weight if j == slot else me.alpha[j]
-            u += weight * (r(end.positions, end.attached) - r(state.positions, state.attached)) / DISTANCE_SCALE
+            u += weight * (r(end.positions, end.attached) - r_now[j]) / DISTANCE_SCALE
         values.append(u)
         pi_a = softmax(result.q, config.action_temperature)
         by_objective.append((1 - config.lapse) * pi_a + config.lapse / N_ACTIONS)
