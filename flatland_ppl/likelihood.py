@@ -39,7 +39,7 @@ from physics.stimulus import Stimulus
 
 from .goals import personal_goals
 from .planner.hierarchical import PlannerConfig
-from .planner.mcts import MCTSConfig, distinct_actions, search
+from .planner.mcts import MCTSConfig, TransitionCache, distinct_actions, search
 from .planner.potentials import Objective, Potential
 
 
@@ -188,9 +188,10 @@ def _step_tables(args):
         r0_own = np.array([r(s_t.positions, s_t.attached) for r in own_r])
         r0_oth = np.array([r(s_t.positions, s_t.attached) for r in oth_r])
         for x, f in enumerate(settings.strengths):
+            shared = TransitionCache(s_t, i, f)  # every objective's search explores the same physics
             for k, obj in enumerate(objs[i]):
                 rng = np.random.default_rng(np.random.SeedSequence([settings.seed, t, i, x, k]))
-                res = search(sim, s_t, i, f, potentials[k], rng, config=config.mcts)
+                res = search(sim, s_t, i, f, potentials[k], rng, config=config.mcts, shared=shared)
                 q = res.q.copy()
                 finite = np.isfinite(q)
                 q[~finite] = q[finite].min() - 1.0 if finite.any() else 0.0  # actions the search never tried

@@ -12,6 +12,11 @@ impulses never carry across a boundary; within a decision step contacts persist 
 state therefore reproduces the original continuation bit for bit (tested), the cost of a restore is a few
 microseconds (no unpickling, no rebuilding of walls), and a state read back from a stimulus file is as
 exact as the one that produced it.
+
+Speed. Planners call ``restore``/``advance``/``snapshot`` hundreds of thousands of times, so these call
+Chipmunk's C functions directly (``pymunk._chipmunk.lib``) instead of pymunk's Python properties, and a
+decision boundary already taken by ``restore`` is not taken again by the ``advance`` that follows. The
+dynamics are pymunk's, unchanged: the results are bit-identical to going through pymunk's Python layer.
 """
 
 from __future__ import annotations
@@ -107,7 +112,12 @@ class Simulator:
             self._bodies.append(body)
             self._shapes.append(shape)
         space.add(*self._shapes)
+        space.step(0.0)  # let pymunk run its one-off checks of the new bodies; later steps call Chipmunk directly
         self._space = space
+        self._cspace = space._space
+        self._cbodies = [b._body for b in self._bodies]
+        self._cshapes = [sh._shape for sh in self._shapes]
+        self._fresh = False  # a decision boundary was just taken and nothing has moved since
         self._masses = np.array([b.mass for b in self._bodies])
         self._attached = np.full(len(self.agent_indices), NO_ATTACHMENT, dtype=np.int64)
         self._joints: list[pymunk.Constraint | None] = [None] * len(self.agent_indices)
@@ -116,12 +126,12 @@ class Simulator:
 
     def restore(self, state: WorldState) -> None:
         """Put the world exactly in ``state``."""
-        for body, p, v, a, w in zip(self._bodies, state.positions.tolist(), state.velocities.tolist(),
+        for body, p, v, a, w in zip(self._cbodies, state.positions.tolist(), state.velocities.tolist(),
                                     state.angles.tolist(), state.angular_velocities.tolist()):
-            body.position = p
-            body.velocity = v
-            body.angle = a
-            body.angular_velocity = w
+            _cp.cpBodySetPosition(body, p)
+            _cp.cpBodySetVelocity(body, v)
+            _cp.cpBodySetAngle(body, a)
+            _cp.cpBodySetAngularVelocity(body, w)
         self._attached = np.array(state.attached, dtype=np.int64)
         self._boundary()
 
@@ -131,11 +141,11 @@ class Simulator:
 
     def positions(self) -> np.ndarray:
         """Entity positions, shape (n, 2); cheaper than a full snapshot."""
-        return np.array([tuple(b.position) for b in self._bodies])
+        return np.array([_xy(_cp.cpBodyGetPosition(b)) for b in self._cbodies])
 
     def velocities(self) -> np.ndarray:
         """Entity velocities, shape (n, 2)."""
-        return np.array([tuple(b.velocity) for b in self._bodies])
+        return np.array([_xy(_cp.cpBodyGetVelocity(b)) for b in self._cbodies])
 
     @property
     def attached(self) -> np.ndarray:
@@ -143,29 +153,33 @@ class Simulator:
         return self._attached.copy()
 
     def _read(self):
-        bodies = self._bodies
+        bodies = self._cbodies
         return (
-            [tuple(b.position) for b in bodies],
-            [tuple(b.velocity) for b in bodies],
-            [b.angle for b in bodies],
-            [b.angular_velocity for b in bodies],
+            [_xy(_cp.cpBodyGetPosition(b)) for b in bodies],
+            [_xy(_cp.cpBodyGetVelocity(b)) for b in bodies],
+            [_cp.cpBodyGetAngle(b) for b in bodies],
+            [_cp.cpBodyGetAngularVelocity(b) for b in bodies],
             self._attached.copy(),
         )
 
     def _boundary(self) -> None:
         """Decision boundary: drop contact cache and joint impulses; rebuild joints from ``_attached``."""
-        space = self._space
+        space, cspace = self._space, self._cspace
         for joint in self._joints:
             if joint is not None:
                 space.remove(joint)
-        space.remove(*self._shapes)
-        _cp.cpSpaceSetShapeIDCounter(space._space, self._n_static_shapes)
-        _cp.cpSpaceSetTimestamp(space._space, 0)
-        space.add(*self._shapes)
+        # the shapes stay in pymunk's Python-side bookkeeping; only Chipmunk forgets and re-indexes them
+        for shape in self._cshapes:
+            _cp.cpSpaceRemoveShape(cspace, shape)
+        _cp.cpSpaceSetShapeIDCounter(cspace, self._n_static_shapes)
+        _cp.cpSpaceSetTimestamp(cspace, 0)
+        for shape in self._cshapes:
+            _cp.cpSpaceAddShape(cspace, shape)
         self._joints = [None] * len(self.agent_indices)
         for k, target in enumerate(self._attached.tolist()):
             if target != NO_ATTACHMENT:
                 self._attach(k, target)
+        self._fresh = True
 
     def _attach(self, agent_slot: int, target: int) -> None:
         i = self.agent_indices[agent_slot]
@@ -179,14 +193,14 @@ class Simulator:
 
     # -- dynamics ---------------------------------------------------------------------------------------------
 
-    def _carried(self, agent_slot: int) -> list[tuple[pymunk.Body, float]]:
-        """The bodies an agent's force acts on and their shares: itself, plus what it holds."""
+    def _carried(self, agent_slot: int) -> list[tuple[int, float]]:
+        """The entities an agent's force acts on and their shares: itself, plus what it holds."""
         i = self.agent_indices[agent_slot]
         held = int(self._attached[agent_slot])
         if held == NO_ATTACHMENT:
-            return [(self._bodies[i], 1.0)]
+            return [(i, 1.0)]
         total = self._masses[i] + self._masses[held]
-        return [(self._bodies[i], self._masses[i] / total), (self._bodies[held], self._masses[held] / total)]
+        return [(i, self._masses[i] / total), (held, self._masses[held] / total)]
 
     def grab_target(self, agent_slot: int) -> int:
         """The entity agent ``agent_slot`` would grab now (nearest within reach), or -1."""
@@ -203,7 +217,9 @@ class Simulator:
         m = len(self.agent_indices)
         if len(actions) != m or len(strengths) != m:
             raise ValueError(f"expected {m} actions and {m} strengths, got {len(actions)} and {len(strengths)}")
-        self._boundary()
+        if not self._fresh:
+            self._boundary()
+        self._fresh = False
         forces: list[tuple[float, float] | None] = []
         brakes: list[tuple[int, float]] = []
         for k, (a, f) in enumerate(zip(actions, strengths)):
@@ -226,33 +242,40 @@ class Simulator:
                 self._attached[k] = NO_ATTACHMENT
         # A held entity moves with its holder: the push (or brake) is shared in proportion to mass, so the pair
         # accelerates as one body of the summed mass instead of swinging on the joint.
-        pushed: dict[pymunk.Body, list[float]] = {}  # pymunk zeroes forces after each step
+        pushed: dict[int, list[float]] = {}  # entity -> force; Chipmunk zeroes forces after each step
         for k, f in enumerate(forces):
             if f is not None:
-                for body, share in self._carried(k):
-                    acc = pushed.setdefault(body, [0.0, 0.0])
+                for e, share in self._carried(k):
+                    acc = pushed.setdefault(e, [0.0, 0.0])
                     acc[0] += f[0] * share
                     acc[1] += f[1] * share
-        braked = [(body, f * share, body.mass) for k, f in brakes for body, share in self._carried(k)]
+        cbodies = self._cbodies
+        pushed_c = [(cbodies[e], (fx, fy)) for e, (fx, fy) in pushed.items()]
+        braked = [(cbodies[e], f * share, float(self._masses[e])) for k, f in brakes for e, share in self._carried(k)]
         frames = [] if record else None
         dt = params.dt
-        space = self._space
+        cspace = self._cspace
         for s in range(params.steps_per_frame * params.frames_per_decision):
-            for body, (fx, fy) in pushed.items():
-                body.force = (fx, fy)
+            for body, force in pushed_c:
+                _cp.cpBodySetForce(body, force)
             for body, f, mass in braked:
-                vx, vy = body.velocity
+                v = _cp.cpBodyGetVelocity(body)
+                vx, vy = v.x, v.y
                 speed = math.hypot(vx, vy)
                 if speed > 0.0:
                     mag = min(f, mass * speed / dt) / speed
-                    fx, fy = body.force
-                    body.force = (fx - mag * vx, fy - mag * vy)
-            space.step(dt)
+                    force = _cp.cpBodyGetForce(body)
+                    _cp.cpBodySetForce(body, (force.x - mag * vx, force.y - mag * vy))
+            _cp.cpSpaceStep(cspace, dt)
             if record and (s + 1) % params.steps_per_frame == 0:
                 frames.append(self._read())
         if not record:
             return None
         return Frames(*(np.array([fr[k] for fr in frames]) for k in range(5)))
+
+
+def _xy(v) -> tuple[float, float]:
+    return (v.x, v.y)
 
 
 # -- the functional face ---------------------------------------------------------------------------------------

@@ -5,6 +5,11 @@ Nodes store exact world snapshots, so an expansion is one ``restore`` of the par
 potential minus the action cost (potential-based shaping: leaves are valued by the wall-aware distance
 field, so few simulations suffice). The physics is deterministic, so values are backed up by maximum.
 Other agents are modelled as idle (``NOOP``) during the search.
+
+The physics of a tree does not depend on the objective: searches for several objectives from the same root
+(same agent, strength and other agents' actions) can share a :class:`TransitionCache`, so each decision step
+below the root is simulated once for all of them. The physics is deterministic and restores are exact, so a
+shared cache changes no result, only the cost.
 """
 
 from __future__ import annotations
@@ -48,12 +53,28 @@ class SearchResult(NamedTuple):
     n_transitions: int  # physics decision steps simulated
 
 
-class _Node:
-    __slots__ = ("state", "phi", "children", "untried", "n", "value", "reward", "depth")
+class TransitionCache:
+    """Decision steps simulated from one root for one agent (``slot``), strength and set of other agents'
+    actions, keyed by the action path from the root: (state, distinct actions there)."""
 
-    def __init__(self, state, phi, actions, depth, reward=0.0):
-        self.state, self.phi, self.depth, self.reward = state, phi, depth, reward
+    def __init__(self, root: WorldState, slot: int, strength: float, other_actions: dict[int, int] | None = None):
+        self.root, self.slot, self.strength = root, slot, float(strength)
+        self.other_actions = dict(other_actions or {})
+        self.paths: dict[tuple[int, ...], tuple[WorldState, list[int]]] = {}
+        self.simulated = 0  # decision steps actually simulated (the rest were shared)
+
+    def matches(self, root: WorldState, slot: int, strength: float, other_actions: dict[int, int] | None) -> bool:
+        return (root is self.root and slot == self.slot and float(strength) == self.strength
+                and dict(other_actions or {}) == self.other_actions)
+
+
+class _Node:
+    __slots__ = ("state", "phi", "children", "scores", "untried", "n", "value", "reward", "depth", "path")
+
+    def __init__(self, state, phi, actions, depth, reward=0.0, path=()):
+        self.state, self.phi, self.depth, self.reward, self.path = state, phi, depth, reward, path
         self.children: dict[int, _Node] = {}
+        self.scores: dict[int, float] = {}  # action -> child's reward + discount * child's value
         self.untried = list(actions)
         self.n = 0
         self.value = 0.0  # best discounted return from this node
@@ -73,8 +94,15 @@ def distinct_actions(sim: Simulator, slot: int) -> tuple[list[int], dict[int, in
 
 def search(sim: Simulator, root: WorldState, slot: int, strength: float, potential: Callable,
            rng_key: np.random.Generator, *, config: MCTSConfig = MCTSConfig(),
-           other_actions: dict[int, int] | None = None) -> SearchResult:
-    """UCT search for agent ``slot`` from ``root`` maximising the shaped return of ``potential``."""
+           other_actions: dict[int, int] | None = None, shared: TransitionCache | None = None) -> SearchResult:
+    """UCT search for agent ``slot`` from ``root`` maximising the shaped return of ``potential``.
+
+    ``shared``: a cache of transitions from this same root (built for the same slot, strength and other
+    actions) that other searches have filled or will reuse; the result is the same with or without it.
+    """
+    if shared is not None and not shared.matches(root, slot, strength, other_actions):
+        raise ValueError("search: the shared TransitionCache was built for another root, agent, strength or "
+                         "other agents' actions")
     m = len(sim.agent_indices)
     actions_of = [int(Action.NOOP)] * m
     strengths = [1.0] * m
@@ -87,21 +115,29 @@ def search(sim: Simulator, root: WorldState, slot: int, strength: float, potenti
     transitions = 0
     gamma = config.discount
 
-    def expand(node: _Node, action: int) -> _Node:
-        nonlocal transitions
+    def simulate(node: _Node, action: int) -> tuple[WorldState, list[int]]:
         sim.restore(node.state)
         acts = list(actions_of)
         acts[slot] = action
         sim.advance(acts, strengths)
+        leaf = node.depth + 1 >= config.max_depth  # the same for every search sharing a cache: same path length
+        return sim.snapshot(), [] if leaf else distinct_actions(sim, slot)[0]
+
+    def expand(node: _Node, action: int) -> _Node:
+        nonlocal transitions
+        path = node.path + (action,)
+        if shared is None:
+            state, next_actions = simulate(node, action)
+        else:
+            hit = shared.paths.get(path)
+            if hit is None:
+                hit = shared.paths[path] = simulate(node, action)
+                shared.simulated += 1
+            state, next_actions = hit
         transitions += 1
-        state = sim.snapshot()
         phi = potential(state.positions, state.attached)
         reward = phi - node.phi - ACTION_COSTS[action]
-        if node.depth + 1 < config.max_depth:
-            child_actions, _ = distinct_actions(sim, slot)
-        else:
-            child_actions = []
-        child = _Node(state, phi, child_actions, node.depth + 1, reward)
+        child = _Node(state, phi, next_actions, node.depth + 1, reward, path)
         child.value = _rollout(child) if config.rollout_steps else 0.0
         node.children[action] = child
         return child
@@ -123,13 +159,16 @@ def search(sim: Simulator, root: WorldState, slot: int, strength: float, potenti
             phi = new_phi
         return gamma * ret
 
+    exploration = config.exploration
+    sqrt, log = math.sqrt, math.log
     for _ in range(config.n_simulations):
         node, path = root_node, [root_node]
         while not node.untried and node.children:
-            log_n = math.log(node.n + 1)
+            log_n = log(node.n + 1)
             best, best_score = None, -math.inf
+            scores = node.scores
             for a, child in node.children.items():
-                score = child.reward + gamma * child.value + config.exploration * math.sqrt(log_n / (child.n + 1))
+                score = scores[a] + exploration * sqrt(log_n / (child.n + 1))
                 if score > best_score:
                     best, best_score = child, score
             if best is None:  # no finite score: nothing to refine below this node
@@ -139,10 +178,14 @@ def search(sim: Simulator, root: WorldState, slot: int, strength: float, potenti
         if node.untried:
             a = node.untried.pop(int(rng_key.integers(len(node.untried))))
             path.append(expand(node, a))
-        for nd in reversed(path):
+        # back up by maximum: only the nodes on the path changed, so each parent updates one child's score
+        for k in range(len(path) - 1, -1, -1):
+            nd = path[k]
             nd.n += 1
             if nd.children:
-                nd.value = max(c.reward + gamma * c.value for c in nd.children.values())
+                nd.value = max(nd.scores.values())
+            if k:
+                path[k - 1].scores[nd.path[-1]] = nd.reward + gamma * nd.value
     q = np.full(N_ACTIONS, -np.inf)
     visits = np.zeros(N_ACTIONS, dtype=np.int64)
     for a, child in root_node.children.items():

@@ -131,6 +131,22 @@ def successors(problem: Problem, facts: frozenset) -> Iterable[tuple[SubGoal, fr
                     yield SubGoal("push_away", i, e, **kw), facts | {f}
 
 
+_SUCCESSORS: dict = {}
+_SUCCESSORS_MAX = 200_000
+
+
+def _successors_cached(problem: Problem, context: tuple, facts: frozenset) -> tuple:
+    """``successors`` as a tuple, memoised: it depends only on the facts and on the problem's actor, entities,
+    movable entities, landmarks and (when hindering) goal, so every A* of every step shares it."""
+    key = (context, facts)
+    out = _SUCCESSORS.get(key)
+    if out is None:
+        if len(_SUCCESSORS) >= _SUCCESSORS_MAX:
+            _SUCCESSORS.clear()
+        out = _SUCCESSORS[key] = tuple(successors(problem, facts))
+    return out
+
+
 def astar(problem: Problem, cost: CostFn, *, heuristic: Callable[[frozenset], float] | None = None,
           max_expansions: int = 20000) -> list[SubGoal] | None:
     """The cheapest operator sequence from ``problem.facts`` to a state satisfying the problem, or None.
@@ -145,6 +161,8 @@ def astar(problem: Problem, cost: CostFn, *, heuristic: Callable[[frozenset], fl
     best = {start: 0.0}
     parent: dict[frozenset, tuple[frozenset, SubGoal]] = {}
     expansions = 0
+    context = (problem.actor, problem.entities, problem.movable, problem.n_landmarks,
+               problem.goal if problem.hinder else None)
     while frontier:
         _, g, _, facts = heapq.heappop(frontier)
         if g > best.get(facts, float("inf")):
@@ -158,7 +176,7 @@ def astar(problem: Problem, cost: CostFn, *, heuristic: Callable[[frozenset], fl
         expansions += 1
         if expansions > max_expansions:
             return None
-        for op, nxt in successors(problem, facts):
+        for op, nxt in _successors_cached(problem, context, facts):
             g2 = g + max(0.0, float(cost(op, facts)))
             if g2 < best.get(nxt, float("inf")):
                 best[nxt] = g2

@@ -470,3 +470,40 @@ def test_agent_fetches_the_ball_to_blue():
     assert goal.achieved(scene, ep.frames.positions[ep.success_frame[0]])
     assert (ep.frames.attached[:, 0] == BALL).any()  # it carried the ball there
     assert Action.GRAB in ep.actions[:, 0]
+
+
+def test_a_shared_transition_cache_changes_no_search_result_only_the_physics_simulated():
+    """Searches for different objectives from one root share their physics exactly (tables stay bit-identical)."""
+    from flatland_ppl.planner.mcts import TransitionCache
+
+    scene = _scene(SPLIT, ((8.0, 2.0), (15.0, 12.0), (4.0, 12.0)))
+    state = reset(scene)
+    objectives = [Objective(Goal("on", ORANGE, landmark=k), ORANGE) for k in range(4)]
+    objectives += [Objective(Goal("on", BALL, landmark=BLUE), PURPLE, hinder=True)]
+    shared = TransitionCache(state, 0, 30.0)
+    total = 0
+    for k, obj in enumerate(objectives):
+        pot = Potential(scene, ORANGE, obj, state.positions, state.attached)
+        alone = search(simulator(scene), state, 0, 30.0, pot, np.random.default_rng(k), config=SMALL_MCTS)
+        with_cache = search(simulator(scene), state, 0, 30.0, pot, np.random.default_rng(k), config=SMALL_MCTS,
+                            shared=shared)
+        np.testing.assert_array_equal(alone.q, with_cache.q)
+        np.testing.assert_array_equal(alone.visits, with_cache.visits)
+        assert alone.n_transitions == with_cache.n_transitions
+        for a, b in zip(alone.best_state, with_cache.best_state):
+            np.testing.assert_array_equal(a, b)
+        total += alone.n_transitions
+    assert shared.simulated < 0.8 * total  # the first level (at least) is simulated once for all objectives
+
+
+def test_a_transition_cache_refuses_another_root_agent_or_strength():
+    from flatland_ppl.planner.mcts import TransitionCache
+
+    scene = _scene()
+    state = reset(scene)
+    pot = Potential(scene, ORANGE, Objective(Goal("on", ORANGE, landmark=RED), ORANGE), state.positions,
+                    state.attached)
+    for cache in (TransitionCache(state, 1, 30.0), TransitionCache(state, 0, 20.0),
+                  TransitionCache(reset(scene), 0, 30.0), TransitionCache(state, 0, 30.0, {1: int(Action.N)})):
+        with pytest.raises(ValueError, match="shared TransitionCache was built for another root"):
+            search(simulator(scene), state, 0, 30.0, pot, np.random.default_rng(0), config=SMALL_MCTS, shared=cache)

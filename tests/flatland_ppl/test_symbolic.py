@@ -70,3 +70,25 @@ def test_hinder_take_object_away_costs_decide():
 def test_unreachable_returns_none():
     p = Problem(AGENT, frozenset(), goal=frozenset({("on", BALL, 0)}), movable=(), entities=ENTS)
     assert astar(p, unit_cost) is None
+
+
+def test_memoised_successors_are_the_successors_and_plans_do_not_depend_on_the_memo():
+    from physics import make_scene, reset
+    from flatland_ppl.goals import Goal
+    from flatland_ppl.planner import symbolic
+    from flatland_ppl.planner.potentials import plan_for
+
+    scene = make_scene("empty", positions=((6.0, 10.0), (14.0, 10.0), (10.0, 4.0)))
+    state = reset(scene)
+    goal = Goal("on", 2, landmark=1)
+    symbolic._SUCCESSORS.clear()
+    cold = plan_for(scene, 0, goal, state.positions, state.attached)
+    assert symbolic._SUCCESSORS  # filled
+    warm = plan_for(scene, 0, goal, state.positions, state.attached)
+    assert cold == warm and cold
+    for (context, facts), cached in list(symbolic._SUCCESSORS.items())[:20]:
+        actor, entities, movable, n_landmarks, hinder_goal = context
+        assert hinder_goal is None
+        problem = symbolic.Problem(actor, facts, goal=frozenset(), movable=movable, n_landmarks=n_landmarks,
+                                   entities=entities)
+        assert cached == tuple(symbolic.successors(problem, facts))
