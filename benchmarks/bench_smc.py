@@ -1,13 +1,17 @@
 """Speed of online SMC (issue #5) on the 10 s demo stimulus with the default 1000 particles: does it process
 decision steps at least as fast as the video plays them (10 per second)?
 
-Two figures per planner setting:
-- end to end: frames arrive one at a time (as from a live stream); each closed decision step's likelihood
-  tables (physics predictions + planner queries, on ``--workers`` processes) and the SMC update; steps per
-  second of wall time after the first step (which includes starting the workers and compiling), and the
-  latency from a step's last frame to its posterior;
-- the filter alone: the contraction of a step's tables and the SMC step (reweight, resample, Gibbs sweep).
-It also reports the agreement of the online posterior with the exact one from the same tables.
+Runs (each from cold worker processes):
+- "as fast as consumed": frames arrive as fast as the filter takes them (a stimulus file), for the default
+  planner with the default pruning margin (30 nats), without pruning, and for cheaper planners; decision
+  steps per second of wall time from the first frame read to the last posterior (``run_online`` starts its
+  workers and compiles the filter before it reads a frame), and the latency from a step's last frame to its
+  posterior;
+- "at video speed": frames arrive at the video's frame rate (a live source); the lag of the online
+  posterior behind the video, per step and after the last frame.
+For every run: the filter alone (the contraction of a step's tables and the SMC step), the fraction of the
+planner queries computed online, the seconds ``complete_tables`` then needs for the exact offline answer,
+and the agreement of the online posterior with that exact one.
 Usage:  .venv/bin/python benchmarks/bench_smc.py --workers 2
 """
 
@@ -15,33 +19,54 @@ import argparse
 import json
 import os
 import platform
+import time
 
 import jax
 import numpy as np
 
 from flatland_ppl.generate import demo_stimulus
 from flatland_ppl.model_file import load_model_file
-from flatland_ppl.online import offline_summary, run_online, stimulus_frames
+from flatland_ppl.online import complete_tables, offline_summary, run_online, stimulus_frames
 
 from results_io import save_result
 
 
-def one(stim, mf, *, simulations, depth, workers, particles):
-    r = run_online(stim.scene, stim.params, stimulus_frames(stim), model=mf, rng_key=jax.random.PRNGKey(0),
-                   n_particles=particles, simulations=simulations, depth=depth, workers=workers)
-    offline, exact_ev = offline_summary(r, mf)
+def paced(stim):
+    """The stimulus's frames, each released at its time in the video (frame k at (k + 1) / fps)."""
+    start = time.perf_counter()
+    for k, frame in enumerate(stimulus_frames(stim)):
+        wait = start + (k + 1) / stim.fps - time.perf_counter()
+        if wait > 0:
+            time.sleep(wait)
+        yield frame
+
+
+def one(stim, mf, *, simulations, depth, workers, particles, margin, video_speed=False):
+    frames = paced(stim) if video_speed else stimulus_frames(stim)
+    r = run_online(stim.scene, stim.params, frames, model=mf, rng_key=jax.random.PRNGKey(0), n_particles=particles,
+                   simulations=simulations, depth=depth, workers=workers, prune_margin=margin)
+    started = time.perf_counter()
+    completed = complete_tables(r, workers=workers)
+    completion = time.perf_counter() - started
+    offline, exact_ev = offline_summary(completed, mf)
     steps = len(r.step_seconds)
     steady = r.wall_seconds - r.step_seconds[0]  # after the first step: workers started, filter compiled
     return {
-        "simulations": simulations, "depth": depth, "decision_steps": steps,
-        "wall_seconds": r.wall_seconds,
+        "simulations": simulations, "depth": depth, "prune_margin": margin, "video_speed": video_speed,
+        "decision_steps": steps, "wall_seconds": r.wall_seconds, "video_seconds": steps * stim.params.decision_seconds,
+        "steps_per_second": steps / r.wall_seconds,  # all steps, from the first frame read to the last posterior
         "steady_steps_per_second": (steps - 1) / steady,
         "first_step_seconds": float(r.step_seconds[0]),
         "median_latency_seconds": float(np.median(r.step_seconds[1:])),
+        "max_latency_seconds": float(np.max(r.step_seconds[1:])),
+        "final_latency_seconds": float(r.step_seconds[-1]),
         "filter_ms_per_step_median": float(np.median(r.filter_seconds[1:]) * 1e3),
         "filter_steps_per_second": float(1.0 / np.median(r.filter_seconds[1:])),
+        "online_query_fraction": float(r.query_fraction.mean()),
+        "final_alive_fraction": float(r.alive_fraction[-1]),
         "planner_cpu_seconds_per_step": float(r.tables.seconds[:, 1].mean()),
         "physics_cpu_seconds_per_step": float(r.tables.seconds[:, 0].mean()),
+        "completion_seconds": completion,
         "max_abs_timeline_error": float(np.abs(r.summary.timeline_probs - offline.timeline_probs).max()),
         "final_log_evidence_smc": float(r.run.log_evidence[-1]), "final_log_evidence_exact": float(exact_ev[-1]),
         "resampling_steps": int(np.asarray(r.run.resampled).sum()),
@@ -52,8 +77,12 @@ def one(stim, mf, *, simulations, depth, workers, particles):
 def main(args):
     stim = demo_stimulus()
     mf = load_model_file(None)
-    rows = [one(stim, mf, simulations=s, depth=d, workers=args.workers, particles=args.particles)
-            for s, d in ((48, 4), (12, 3), (4, 2))]
+    kw = dict(workers=args.workers, particles=args.particles)
+    rows = [one(stim, mf, simulations=48, depth=4, margin=30.0, **kw),
+            one(stim, mf, simulations=48, depth=4, margin=30.0, video_speed=True, **kw),
+            one(stim, mf, simulations=48, depth=4, margin=None, **kw),
+            one(stim, mf, simulations=12, depth=3, margin=30.0, **kw),
+            one(stim, mf, simulations=4, depth=2, margin=30.0, **kw)]
     out = {
         "video_steps_per_second": 1.0 / stim.params.decision_seconds, "particles": args.particles,
         "truth": stim.ground_truth["outcomes"]["goal_labels"], "runs": rows, "workers": args.workers,

@@ -99,16 +99,53 @@ def section_smc_speed(r):
         return []
     rows = ["## Online SMC speed (issue #5)", "", f"`{r['command']}` on {r['machine']}; the 10 s demo stimulus, "
             f"{r['particles']} particles, the likelihood tables of each step on {r['workers']} worker processes as "
-            f"its frames arrive. The video plays {r['video_steps_per_second']:.0f} decision steps per second.", "",
-            "| planner per query | end to end: steps / s | latency per step (s, median) | filter alone: ms / step "
-            "(steps / s) | planner CPU-s per step | max abs error of the online goal posterior vs exact | log "
-            "evidence SMC / exact |", "|---|---|---|---|---|---|---|"]
+            f"its frames arrive. The video plays {r['video_steps_per_second']:.0f} decision steps per second. "
+            "Frames arrive as fast as the filter takes them, or at video speed (a live source: then the rate is "
+            "capped at the video's: the wall time and the latency say whether the filter keeps up). The workers "
+            "are started and the filter compiled before the first frame is read. Pruning drops hypotheses "
+            "more than the margin below the best and computes only the planner queries the rest read; the exact "
+            "answer then needs the skipped queries (completion, after the stream).", "",
+            "| planner per query | pruning margin | frames | end to end: steps / s | latency per step: median / max "
+            "/ after the last frame (s) | filter alone: ms / step | planner queries computed online | planner "
+            "CPU-s per step | completion for the exact answer (s) | max abs error of the online goal posterior vs "
+            "exact | log evidence SMC / exact |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for x in r["runs"]:
-        rows.append(f"| {x['simulations']} simulations, depth {x['depth']} | **{fmt(x['steady_steps_per_second'], 1)}**"
-                    f" | {fmt(x['median_latency_seconds'], 2)} | {fmt(x['filter_ms_per_step_median'], 1)} "
-                    f"({fmt(x['filter_steps_per_second'], 0)}) | {fmt(x['planner_cpu_seconds_per_step'], 2)} | "
+        margin = "none" if x.get("prune_margin") is None else f"{x['prune_margin']:.0f} nats"
+        rows.append(f"| {x['simulations']} simulations, depth {x['depth']} | {margin} | "
+                    f"{'video speed' if x.get('video_speed') else 'as fast as consumed'} | "
+                    + (f"{fmt(x['wall_seconds'], 1)} s for {fmt(x['video_seconds'], 0)} s of video"
+                       if x.get('video_speed') else f"**{fmt(x.get('steps_per_second', x['steady_steps_per_second']), 1)}**")
+                    + f" | {fmt(x['median_latency_seconds'], 2)} / "
+                    f"{fmt(x['max_latency_seconds'], 2)} / {fmt(x['final_latency_seconds'], 2)} | "
+                    f"{fmt(x['filter_ms_per_step_median'], 1)} | {fmt(100 * x['online_query_fraction'], 0)} % | "
+                    f"{fmt(x['planner_cpu_seconds_per_step'], 2)} | {fmt(x['completion_seconds'], 0)} | "
                     f"{fmt(x['max_abs_timeline_error'], 3)} | {fmt(x['final_log_evidence_smc'], 1)} / "
                     f"{fmt(x['final_log_evidence_exact'], 1)} |")
+    return rows + [""]
+
+
+def section_continuous(r):
+    if not r:
+        return []
+    g, lt = r["grid"], r["lattice_tables"]
+    rows = ["## Continuous strengths: cost (issue #5)", "",
+            f"`{r['command']}` on {r['machine']}; the {r['stimulus_seconds']:.0f} s demo stimulus "
+            f"({r['decision_steps']} decision steps), tables from scratch on {r['workers']} worker processes, "
+            "48 simulations of depth 4. The lattice tables keep the predicted next states (for interpolation).", "",
+            "| tables | wall (s) | planner CPU (s) | physics CPU (s) |", "|---|---|---|---|",
+            f"| 3-level grid (`models/gspi.py`) | {fmt(g['wall_seconds'], 1)} | {fmt(g['planner_cpu_seconds'], 1)} | "
+            f"{fmt(g['physics_cpu_seconds'], 1)} |",
+            f"| {r['lattice_levels']}-level lattice (`models/gspi_continuous.py`) | **{fmt(lt['wall_seconds'], 1)}** "
+            f"({fmt(lt['wall_seconds'] / g['wall_seconds'], 1)}× the grid) | {fmt(lt['planner_cpu_seconds'], 1)} | "
+            f"{fmt(lt['physics_cpu_seconds'], 1)} |", "",
+            "| sampler on the cached lattice tables | particles | seconds | forces recovered (mean ± sd) | ESS | "
+            "Pareto k |", "|---|---|---|---|---|---|"]
+    names = {"is": "importance sampling (adaptive proposal)", "smc": "Rao–Blackwellised SMC"}
+    for key, x in r["samplers"].items():
+        forces = ", ".join(f"{m:.1f} ± {s:.1f}" for m, s in zip(x["force_means"], x["force_sds"]))
+        rows.append(f"| {names.get(key, key)} | {x['particles']} | {fmt(x['seconds_with_cached_tables'], 1)} | "
+                    f"{forces} (truth {', '.join(f'{f:.0f}' for f in r['true_forces'])}) | {fmt(x['ess'], 0)} | "
+                    f"{fmt(x['pareto_k'], 2)} |")
     return rows + [""]
 
 
@@ -166,6 +203,7 @@ def main():
     lines += section_gspi_speed(load("gspi_speed.json"))
     lines += section_accuracy(load("accuracy.json"))
     lines += section_smc_speed(load("smc_speed.json"))
+    lines += section_continuous(load("continuous_speed.json"))
     lines += section_paper(load("paper_comparison.json"))
     lines += section_calibration(load("calibration.json"))
     (HERE / "RESULTS.md").write_text("\n".join(lines))

@@ -203,9 +203,25 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                                "computed on and interpolated between (default 7)")
     smc_opts.add_argument("--timeout", type=_positive(float), default=30.0,
                           help="seconds to wait for a new frame of a stream file (.jsonl) being written")
+    smc_opts.add_argument("--prune-margin", type=_margin, default=30.0,
+                          help="online SMC: drop hypotheses more than this many nats below the best and stop "
+                               "computing the planner queries only they read (default 30; 'none': never prune)")
     smc_opts.add_argument("--no-offline", action="store_true",
-                          help="skip the exact answer drawn beside the online one (saves a contraction)")
+                          help="skip the exact answer drawn beside the online one (and computing the planner "
+                               "queries that pruning skipped, which it needs)")
     return parser
+
+
+def _margin(text: str) -> float | None:
+    if text.strip().lower() == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number of nats > 0 or 'none', got {text!r}")
+    return value
 
 
 def _fraction(text: str) -> float:
@@ -328,7 +344,7 @@ def cmd_infer_smc(args, mf: ModelFile) -> int:
 
     from physics.stream import read_stream
 
-    from .online import offline_summary, run_online, stimulus_frames
+    from .online import complete_tables, offline_summary, run_online, stimulus_frames
     from .plots import plot_online_timeline, plot_smc_diagnostics
 
     args.particles = args.particles or 1000
@@ -352,10 +368,13 @@ def cmd_infer_smc(args, mf: ModelFile) -> int:
                             n_particles=args.particles, ess_threshold=args.ess_threshold, resampler=args.resampler,
                             n_sweeps=args.sweeps, beta=args.beta, stride=args.stride, simulations=args.simulations,
                             depth=args.depth, workers=args.workers, seed=args.seed, cache_dir=args.out / "cache",
-                            on_step=on_step, ground_truth=truth)
+                            prune_margin=args.prune_margin, on_step=on_step, ground_truth=truth)
     finally:
         bar.close()
     stim = result.stimulus
+    online_queries = float(result.query_fraction.mean())
+    if not args.no_offline:
+        result = complete_tables(result, workers=args.workers, cache_dir=args.out / "cache", progress=True)
     offline, exact_ev = (None, None) if args.no_offline else offline_summary(result, mf, beta=args.beta)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -368,7 +387,9 @@ def cmd_infer_smc(args, mf: ModelFile) -> int:
                       "sweeps": args.sweeps, "ess": np.asarray(run.ess).tolist(),
                       "resampled_steps": int(np.asarray(run.resampled).sum()),
                       "log_evidence": np.asarray(run.log_evidence).tolist(),
-                      "step_seconds": result.step_seconds.tolist(), "wall_seconds": result.wall_seconds}
+                      "step_seconds": result.step_seconds.tolist(), "wall_seconds": result.wall_seconds,
+                      "prune_margin": args.prune_margin, "online_query_fraction": online_queries,
+                      "alive_fraction": result.alive_fraction.tolist()}
     if offline is not None:
         payload["offline"] = {"log_evidence": offline.log_evidence,
                               "goal_probs": {n: offline.goal_label_probs[k].tolist()
@@ -387,7 +408,8 @@ def cmd_infer_smc(args, mf: ModelFile) -> int:
     steps = len(result.step_seconds)
     print(f"SMC: {steps} steps in {result.wall_seconds:.1f} s ({steps / result.wall_seconds:.1f} steps/s; the video "
           f"plays {1 / params.decision_seconds:.0f}); {int(np.asarray(run.resampled).sum())} resampling steps; "
-          f"final ESS {float(run.ess[-1]):.0f} of {args.particles}")
+          f"final ESS {float(run.ess[-1]):.0f} of {args.particles}; {100 * online_queries:.0f} % of the planner "
+          f"queries computed online")
     if offline is not None:
         print(f"log evidence: SMC {float(run.log_evidence[-1]):.2f}, exact {offline.log_evidence:.2f}")
     names = ["posterior.nc", "summary.json", "posterior.png", "timeline.png", "smc_diagnostics.png"]

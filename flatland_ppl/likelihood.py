@@ -94,6 +94,33 @@ class Predictions(NamedTuple):
     observed_attached: np.ndarray  # (T, m) int64
 
 
+class Needed(NamedTuple):
+    """Which parts of one step's tables to compute (F strengths, O objectives, G goals per agent); the rest are
+    left as ``Needed.FILL`` values (distance inf, action values and plan-value changes 0). Online SMC with
+    pruning (``flatland_ppl.online``) asks only for what the hypotheses still alive can read."""
+
+    entries: np.ndarray  # (2, F, O) bool: planner queries (agent, strength, objective)
+    pairs: np.ndarray  # (F, F) bool: physics predictions for strength pairs (f_i, f_j)
+    own_goals: np.ndarray  # (2, G) bool: goals g whose R(s, g) change is recorded along each plan (delta_own)
+    other_goals: np.ndarray  # (2, G) bool: the other agent's goals likewise (delta_other)
+
+    @staticmethod
+    def everything(n_strengths: int, n_objectives: int, n_goals: int) -> "Needed":
+        return Needed(np.ones((2, n_strengths, n_objectives), bool), np.ones((n_strengths, n_strengths), bool),
+                      np.ones((2, n_goals), bool), np.ones((2, n_goals), bool))
+
+    def complement(self) -> "Needed":
+        """What completes a step computed with ``self``: the missing queries and, for an agent whose plan-value
+        changes were recorded for only some goals, all its queries again; always with every goal."""
+        partial_goals = ~(self.own_goals.all(axis=1) & self.other_goals.all(axis=1))  # (2,)
+        entries = ~self.entries | partial_goals[:, None, None]
+        return Needed(entries, ~self.pairs, np.ones_like(self.own_goals), np.ones_like(self.other_goals))
+
+    def fraction(self) -> float:
+        """The fraction of the step's planner queries asked for."""
+        return float(self.entries.mean())
+
+
 def objective_lists(scene: SceneSpec) -> list[list[Objective]]:
     """Per agent: own goals, then the other's goals helped (deduplicated with own), then hindered."""
     agents = scene.agent_indices
@@ -127,25 +154,35 @@ def state_distance(a, b, velocity_weight: float) -> float:
 
 
 def _step_tables(args):
-    """All tables of one decision step t (run in a worker process)."""
-    stim, t, settings = args
+    """All tables of one decision step t (run in a worker process); ``args = (stimulus, t, settings[, needed])``
+    with ``needed`` a :class:`Needed` (default: everything). Every entry is computed from its own seed, so an
+    entry does not depend on which others were asked for."""
+    stim, t, settings = args[:3]
+    needed = args[3] if len(args) > 3 else None
     started = time.perf_counter()
     scene = stim.scene
     agents = scene.agent_indices
     s_t, s_next = stim.decision_state(t), stim.decision_state(t + 1)
     sim = Simulator(scene, stim.params)
     F = len(settings.strengths)
+    objs = objective_lists(scene)
+    O = max(len(o) for o in objs)
+    G = len(personal_goals(scene, agents[0]))
+    if needed is None:
+        needed = Needed.everything(F, O, G)
     # physics: one decision step from the observed state for every action pair and strength pair
     sim.restore(s_t)
     reps = [distinct_actions(sim, k) for k in range(2)]
-    dist = np.empty((N_ACTIONS, N_ACTIONS, F, F))
+    dist = np.full((N_ACTIONS, N_ACTIONS, F, F), np.inf)
     keep = settings.keep_predictions
     if keep:
         n, m = len(scene.entities), len(agents)
-        pred = (np.empty((N_ACTIONS, N_ACTIONS, F, F, n, 2)), np.empty((N_ACTIONS, N_ACTIONS, F, F, n, 2)),
-                np.empty((N_ACTIONS, N_ACTIONS, F, F, m), dtype=np.int64))
+        pred = (np.zeros((N_ACTIONS, N_ACTIONS, F, F, n, 2)), np.zeros((N_ACTIONS, N_ACTIONS, F, F, n, 2)),
+                np.full((N_ACTIONS, N_ACTIONS, F, F, m), -1, dtype=np.int64))
     for x, fi in enumerate(settings.strengths):
         for y, fj in enumerate(settings.strengths):
+            if not needed.pairs[x, y]:
+                continue
             cache = {}
             for ai in reps[0][0]:
                 for aj in reps[1][0]:
@@ -162,10 +199,7 @@ def _step_tables(args):
                             snap.positions, snap.velocities, snap.attached)
     physics_seconds = time.perf_counter() - started
     # the planner: every objective of every agent at every strength
-    objs = objective_lists(scene)
     config = settings.planner()
-    O = max(len(o) for o in objs)
-    G = len(personal_goals(scene, agents[0]))
     values = np.zeros((2, F, O, N_ACTIONS))
     d_own = np.zeros((2, F, O, G))
     d_other = np.zeros((2, F, O, G))
@@ -181,27 +215,48 @@ def _step_tables(args):
         return cache[actor, obj]
 
     for i, me in enumerate(agents):
+        if not needed.entries[i].any():
+            continue
         other = agents[1 - i]
-        potentials = [potential(me, obj) for obj in objs[i]]
-        own_r = [potential(me, Objective(g, me)) for g in personal_goals(scene, me)]
-        oth_r = [potential(other, Objective(g, other)) for g in personal_goals(scene, other)]
+        own_goals = [g for g, want in zip(personal_goals(scene, me), needed.own_goals[i]) if want]
+        oth_goals = [g for g, want in zip(personal_goals(scene, other), needed.other_goals[i]) if want]
+        own_r = [potential(me, Objective(g, me)) for g in own_goals]
+        oth_r = [potential(other, Objective(g, other)) for g in oth_goals]
         r0_own = np.array([r(s_t.positions, s_t.attached) for r in own_r])
         r0_oth = np.array([r(s_t.positions, s_t.attached) for r in oth_r])
         for x, f in enumerate(settings.strengths):
             shared = TransitionCache(s_t, i, f)  # every objective's search explores the same physics
             for k, obj in enumerate(objs[i]):
+                if not needed.entries[i, x, k]:
+                    continue
                 rng = np.random.default_rng(np.random.SeedSequence([settings.seed, t, i, x, k]))
-                res = search(sim, s_t, i, f, potentials[k], rng, config=config.mcts, shared=shared)
+                res = search(sim, s_t, i, f, potential(me, obj), rng, config=config.mcts, shared=shared)
                 q = res.q.copy()
                 finite = np.isfinite(q)
                 q[~finite] = q[finite].min() - 1.0 if finite.any() else 0.0  # actions the search never tried
                 values[i, x, k] = q
                 end = res.best_state
-                d_own[i, x, k] = np.array([r(end.positions, end.attached) for r in own_r]) - r0_own
-                d_other[i, x, k] = np.array([r(end.positions, end.attached) for r in oth_r]) - r0_oth
+                d_own[i, x, k, needed.own_goals[i]] = np.array([r(end.positions, end.attached) for r in own_r]) - r0_own
+                d_other[i, x, k, needed.other_goals[i]] = (np.array([r(end.positions, end.attached) for r in oth_r])
+                                                           - r0_oth)
     planner_seconds = time.perf_counter() - started - physics_seconds
     observed = (s_next.positions, s_next.velocities, s_next.attached) if keep else None
-    return t, dist, values, d_own, d_other, (physics_seconds, planner_seconds), (pred + observed if keep else None)
+    return (t, dist, values, d_own, d_other, (physics_seconds, planner_seconds), (pred + observed if keep else None),
+            needed)
+
+
+def complete_step_tables(partial: tuple, rest: tuple) -> tuple:
+    """One step's tables from a result computed with some ``Needed`` and the result for its ``complement()``
+    (the planner and physics seconds are added): bit-identical to computing everything at once."""
+    a, b = partial[7], rest[7]
+    if partial[0] != rest[0] or not ((a.entries | b.entries).all() and (a.pairs | b.pairs).all()):
+        raise ValueError(f"the tables of step {rest[0]} do not complete those of step {partial[0]}")
+    dist = np.where(a.pairs[None, None], partial[1], rest[1])
+    from_rest = b.entries[..., None]  # the rest recomputes, with every goal, whatever it was asked for
+    values, d_own, d_other = (np.where(from_rest, rest[k], partial[k]) for k in (2, 3, 4))
+    seconds = tuple(x + y for x, y in zip(partial[5], rest[5]))
+    return (partial[0], dist, values, d_own, d_other, seconds, None, Needed.everything(*a.entries.shape[1:],
+                                                                                         a.own_goals.shape[1]))
 
 
 def stack_step_tables(results: list, scene: SceneSpec) -> Tables:
@@ -233,10 +288,10 @@ class _TransitionView:
 
 
 def transition_tables(args) -> tuple:
-    """``_step_tables`` of one transition ``(scene, params, transition, settings)`` (a worker-process job that
-    does not import JAX)."""
-    scene, params, tr, settings = args
-    return _step_tables((_TransitionView(scene, params, tr), tr.step, settings))
+    """``_step_tables`` of one transition ``(scene, params, transition, settings[, needed])`` (a worker-process
+    job that does not import JAX)."""
+    scene, params, tr, settings = args[:4]
+    return _step_tables((_TransitionView(scene, params, tr), tr.step, settings, *args[4:]))
 
 
 def tables_key(stim: Stimulus, settings: TableSettings) -> str:
@@ -271,8 +326,6 @@ _PREDICTION_PREFIX = "prediction_"
 
 def _compute(stim: Stimulus, settings: TableSettings, *, workers, cache_dir, progress
              ) -> tuple[Tables, Predictions | None]:
-    from tqdm import tqdm
-
     if len(stim.scene.agent_indices) != 2:
         raise ValueError(f"GSPI needs exactly 2 agents; the stimulus has {len(stim.scene.agent_indices)}")
     if cache_dir is not None:
@@ -285,10 +338,25 @@ def _compute(stim: Stimulus, settings: TableSettings, *, workers, cache_dir, pro
                     pred = Predictions(*(data[k] for k in pred_keys)) if pred_keys else None
                     return tables, pred
     steps = list(range(0, stim.n_decisions, settings.stride))
+    results = run_step_jobs([(stim, t, settings) for t in steps], workers=workers, desc="likelihood tables",
+                            progress=progress)
+    ordered = [results[t] for t in steps]
+    tables = stack_step_tables(ordered, stim.scene)
+    pred = None
+    if settings.keep_predictions:
+        pred = Predictions(*(np.stack([r[6][k] for r in ordered]) for k in range(len(Predictions._fields))))
+    if cache_dir is not None:
+        save_tables(path, tables, pred)
+    return tables, pred
+
+
+def run_step_jobs(jobs: list, *, workers: int | None, desc: str, progress: bool) -> dict[int, tuple]:
+    """``_step_tables`` of every job, on ``workers`` processes (default: every core), by decision step."""
+    from tqdm import tqdm
+
     results = {}
-    jobs = [(stim, t, settings) for t in steps]
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
-    bar = tqdm(total=len(jobs), desc="likelihood tables", unit="step", disable=not progress)
+    bar = tqdm(total=len(jobs), desc=desc, unit="step", disable=not progress)
     if workers == 1:
         for job in jobs:
             r = _step_tables(job)
@@ -300,14 +368,7 @@ def _compute(stim: Stimulus, settings: TableSettings, *, workers, cache_dir, pro
                 results[r[0]] = r
                 bar.update()
     bar.close()
-    ordered = [results[t] for t in steps]
-    tables = stack_step_tables(ordered, stim.scene)
-    pred = None
-    if settings.keep_predictions:
-        pred = Predictions(*(np.stack([r[6][k] for r in ordered]) for k in range(len(Predictions._fields))))
-    if cache_dir is not None:
-        save_tables(path, tables, pred)
-    return tables, pred
+    return results
 
 
 def save_tables(path: Path, tables: Tables, predictions: Predictions | None = None) -> None:

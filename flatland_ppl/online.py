@@ -8,11 +8,24 @@ step's log L_t(H) over the grid (``gspi.step_log_likelihoods``) is assimilated b
 ``inference.smc.step``. After every step the particle posterior gives the online answer to "what does the
 model believe at 2.3 s?"; at the end the tables of all steps are saved in the same cache as ``--method enum``
 uses, so the exact (offline) answer costs only the contraction.
+
+Pruning (``prune_margin``, default 30 nats). The planner queries are the whole cost, and the posterior
+concentrates within a few seconds: a hypothesis whose filtered log posterior falls more than ``prune_margin``
+below the best one's is dropped for good (from then on its log L_t is 1000 nats below the step's best: it
+keeps no weight, and no NaN can arise), and the workers compute only the table entries that the hypotheses
+still alive read (``needed_entries``: their planner queries, strength pairs and plan-value goals). A dropped
+hypothesis held less than exp(-margin) of the posterior mass of the best one when it was dropped; it could
+only come back if later evidence favoured it by more than ``margin`` nats. The workers run at most
+``lookahead`` steps ahead of the filter, so what they compute is never more than a few steps out of date
+(out of date only means more is computed: the alive set only shrinks). The exact offline answer needs the
+full tables: ``complete_tables`` computes what was skipped (``offline_summary`` calls it), and the completed
+tables are bit-identical to ``--method enum``'s.
 """
 
 from __future__ import annotations
 
 import os
+import threading
 import time
 from multiprocessing import get_context
 from pathlib import Path
@@ -22,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from physics import Frames, PhysicsParams, SceneSpec, WorldState, reset
+from physics import N_ACTIONS, Frames, PhysicsParams, SceneSpec, WorldState, reset
 from physics.stimulus import Stimulus
 
 from .goals import goal_labels, personal_goals
@@ -30,8 +43,9 @@ from .gspi import GSPILikelihood, step_log_likelihoods
 from .inference import smc
 from .inference.enumerate import ModelError
 from .inference.importance import NullLikelihood
-from .likelihood import (TableSettings, Tables, Transition, _objective_indices, objective_lists, save_tables,
-                         stack_step_tables, tables_key, transition_tables)
+from .likelihood import (Needed, TableSettings, Tables, Transition, _objective_indices, complete_step_tables,
+                         objective_lists, run_step_jobs, save_tables, stack_step_tables, tables_key,
+                         transition_tables)
 from .model_file import ModelFile, load_model_file
 from .posterior import GSPISummary, label_probs, summarise, summarise_posterior
 
@@ -61,40 +75,108 @@ def prior_grid(mf: ModelFile, scene: SceneSpec) -> np.ndarray:
     return enumerate_checked(mf, lik, names, personal)[1]
 
 
+DEAD_PENALTY = 1000.0  # nats below the step's best log L_t given to a pruned hypothesis
+
+
+def needed_entries(alive: np.ndarray, own: np.ndarray, helped: np.ndarray, hindered: np.ndarray, alphas,
+                   own_weight_when_social: float, n_objectives: int) -> Needed:
+    """The table entries that the hypotheses in ``alive`` (G, F, K, G, F, K) read in the GSPI contraction
+    (``gspi.agent_action_probs``): agent i's own-goal query when its weight on its own goal is > 0, its
+    help (alpha > 0) or hinder (alpha < 0) query of the other's goal, the strength pairs of the physics
+    predictions, and the goals whose plan-value changes enter plan selection (only when an alive hypothesis
+    mixes an own and a social objective)."""
+    alphas = np.asarray(alphas, dtype=float)
+    social = alphas != 0
+    weight = np.where(social, own_weight_when_social, 1.0)
+    G, F = alive.shape[0], alive.shape[1]
+    entries = np.zeros((2, F, n_objectives), bool)
+    own_goals, other_goals = np.zeros((2, G), bool), np.zeros((2, G), bool)
+    per_agent = (alive.any(axis=(4, 5)),  # agent i: (g_i, f_i, alpha_i, g_j)
+                 alive.any(axis=(1, 2)).transpose(1, 2, 3, 0))  # agent j: (g_j, f_j, alpha_j, g_i)
+    for a, live in enumerate(per_agent):
+        pursues_own = live[:, :, weight > 0, :].any(axis=(2, 3))  # (g, f)
+        for g in range(G):
+            entries[a, :, own[a][g]] |= pursues_own[g]
+        for index, levels in ((helped[a], alphas > 0), (hindered[a], alphas < 0)):
+            social_use = live[:, :, levels, :].any(axis=(0, 2))  # (f, other's g)
+            for g in range(G):
+                entries[a, :, index[g]] |= social_use[:, g]
+        mixed = social & (weight > 0)
+        if mixed.any():
+            own_goals[a] = live[:, :, mixed, :].any(axis=(1, 2, 3))
+            other_goals[a] = live[:, :, mixed, :].any(axis=(0, 1, 2))
+    return Needed(entries, alive.any(axis=(0, 2, 3, 5)), own_goals, other_goals)
+
+
 class OnlineResult(NamedTuple):
     """SMC through a stimulus (T used decision steps, grid (G, F, K, G, F, K))."""
 
     summary: GSPISummary  # from the final particle posterior; timeline = the online (SMC) posterior
     run: smc.SMCRun
-    tables: Tables  # every step's tables (as the offline enumeration uses them)
+    tables: Tables  # every step's tables; with pruning only the ``computed`` parts (see ``complete_tables``)
     stimulus: Stimulus  # the frames received, as a stimulus
     log_prior: np.ndarray  # (G, F, K, G, F, K) the model file's prior grid
     step_seconds: np.ndarray  # (T,) wall time from the step's last frame arriving to its SMC update
     filter_seconds: np.ndarray  # (T,) time of the step's likelihood contraction + SMC update
-    wall_seconds: float
+    wall_seconds: float  # from reading the first frame (after the workers and the filter warmed up) to the end
+    settings: TableSettings
+    computed: tuple[Needed, ...]  # (T,) what each step's tables hold
+    alive_fraction: np.ndarray  # (T,) fraction of the grid's hypotheses not pruned when the step was assimilated
+
+    @property
+    def complete(self) -> bool:
+        """Whether every step's tables are complete (no pruning happened, or ``complete_tables`` ran)."""
+        return all(n.entries.all() and n.pairs.all() and n.own_goals.all() and n.other_goals.all()
+                   for n in self.computed)
+
+    @property
+    def query_fraction(self) -> np.ndarray:
+        """(T,) fraction of each step's planner queries computed online."""
+        return np.array([n.fraction() for n in self.computed])
 
 
 def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldState], *, model=None,
                rng_key: jax.Array, n_particles: int = 1000, ess_threshold: float = 0.5, resampler: str = "systematic",
                n_sweeps: int = 1, beta: float = 20.0, stride: int = 1, simulations: int = 48, depth: int = 4,
                workers: int | None = None, seed: int = 0, cache_dir: Path | None = None,
+               prune_margin: float | None = 30.0, lookahead: int | None = None,
                on_step: Callable[[int, float, np.ndarray, smc.SMCInfo], None] | None = None,
                ground_truth: dict | None = None) -> OnlineResult:
     """SMC over the frames as they arrive. ``on_step(t, seconds, label_probs (m, 12), info)`` is called after
-    each assimilated step (for progress display or a live plot)."""
+    each assimilated step (for progress display or a live plot). ``prune_margin`` (nats; None: never prune)
+    and ``lookahead`` (steps the workers may run ahead of the filter; default twice the workers) are
+    described in the module docstring."""
     mf = model if isinstance(model, ModelFile) else load_model_file(model)
     agents = scene.agent_indices
     if len(agents) != 2:
         raise ModelError(f"GSPI needs exactly 2 agents; the scene has {len(agents)}")
     if resampler not in smc.RESAMPLERS:
         raise ValueError(f"unknown resampler {resampler!r}; choose one of {', '.join(smc.RESAMPLERS)}")
+    if prune_margin is not None and not prune_margin > 0:
+        raise ValueError(f"prune_margin must be > 0 nats (or None: no pruning), got {prune_margin}")
     log_prior = prior_grid(mf, scene)
     settings = TableSettings(strengths=mf.strengths, stride=stride, n_simulations=simulations, max_depth=depth,
                              seed=seed)
     policy = dict(mf.policy, beta=beta)
     alphas = mf.alphas
-    contract = jax.jit(lambda tables: step_log_likelihoods(tables, alphas, **policy)[0])
-    own, helped, hindered = (jnp.asarray(a) for a in _objective_indices(scene, objective_lists(scene)))
+    objective_index = _objective_indices(scene, objective_lists(scene))
+    n_objectives = max(len(o) for o in objective_lists(scene))
+    own, helped, hindered = (jnp.asarray(a) for a in objective_index)
+
+    @jax.jit
+    def contract(tables, alive):
+        ll = step_log_likelihoods(tables, alphas, **policy)[0]
+        best = jnp.max(jnp.where(alive, ll, -jnp.inf))
+        return jnp.where(alive, ll, best - DEAD_PENALTY)
+
+    workers = max(1, workers or os.cpu_count() or 1)
+    lookahead = max(1, lookahead or 2 * workers)
+    alive = np.isfinite(log_prior)  # hypotheses the prior rules out are never computed
+    pruning = prune_margin is not None
+    latest = {"needed": needed_entries(alive, *objective_index, alphas, mf.own_weight_when_social, n_objectives)
+              if pruning else None}
+    slots = threading.Semaphore(lookahead)  # steps handed to the workers and not yet assimilated
+    stopping = threading.Event()
     received: list[WorldState] = []
     arrived: dict[int, float] = {}
 
@@ -102,16 +184,30 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
         for tr in transitions(_recording(frames, received), scene, params):
             arrived[tr.step] = time.perf_counter()
             if tr.step % stride == 0:
-                yield scene, params, tr, settings
+                while not slots.acquire(timeout=0.1):
+                    if stopping.is_set():
+                        return
+                yield scene, params, tr, settings, latest["needed"]
 
-    started = time.perf_counter()
     key, init_key = jax.random.split(rng_key)
     state = smc.init(init_key, log_prior, n_particles)
-    results, step_seconds, filter_seconds = [], [], []
+    results, step_seconds, filter_seconds, alive_fraction = [], [], [], []
     out = {k: [] for k in ("posteriors", "log_evidence", "ess", "resampled", "move_rate")}
-    workers = max(1, workers or os.cpu_count() or 1)
     pool = get_context("spawn").Pool(workers) if workers > 1 else None
     try:
+        # warm up before the first frame is read: the workers import the planner, and the filter compiles
+        if pool is not None:
+            pool.map(_ready, range(workers))
+        G, F = log_prior.shape[:2]
+        dummy = {"distance": jnp.zeros((1, N_ACTIONS, N_ACTIONS, F, F)),
+                 "action_values": jnp.zeros((2, 1, F, n_objectives, N_ACTIONS)),
+                 "delta_own": jnp.zeros((2, 1, F, n_objectives, G)),
+                 "delta_other": jnp.zeros((2, 1, F, n_objectives, G)),
+                 "own_objective": own, "help_objective": helped, "hinder_objective": hindered}
+        jax.block_until_ready(smc.step(jax.random.PRNGKey(0), state, contract(dummy, jnp.asarray(alive)),
+                                       ess_threshold=ess_threshold, resampler=resampler, n_sweeps=n_sweeps,
+                                       blocks=AGENT_BLOCKS))
+        started = time.perf_counter()  # the wall time counts from the first frame read
         stream = pool.imap(transition_tables, jobs()) if pool else map(transition_tables, jobs())
         for r in stream:
             t0 = time.perf_counter()
@@ -120,8 +216,15 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                       "delta_other": r[4][:, None], "own_objective": own, "help_objective": helped,
                       "hinder_objective": hindered}
             key, sub = jax.random.split(key)
-            state, info = smc.step(sub, state, contract(tables), ess_threshold=ess_threshold, resampler=resampler,
-                                   n_sweeps=n_sweeps, blocks=AGENT_BLOCKS)
+            alive_fraction.append(float(alive.mean()))
+            state, info = smc.step(sub, state, contract(tables, jnp.asarray(alive)), ess_threshold=ess_threshold,
+                                   resampler=resampler, n_sweeps=n_sweeps, blocks=AGENT_BLOCKS)
+            if pruning:
+                target = np.asarray(state.log_target)
+                alive = alive & (target >= target[alive].max() - prune_margin)
+                latest["needed"] = needed_entries(alive, *objective_index, alphas, mf.own_weight_when_social,
+                                                  n_objectives)
+            slots.release()
             post = smc.particle_posterior(state)
             for name, value in (("posteriors", post), ("log_evidence", state.log_evidence), ("ess", info.ess),
                                 ("resampled", info.resampled), ("move_rate", info.move_rate)):
@@ -133,6 +236,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
             if on_step is not None:
                 on_step(int(r[0]), (r[0] + 1) * params.decision_seconds, label_probs(post, alphas)[0], info)
     finally:
+        stopping.set()
         if pool is not None:
             pool.terminate()
     if not results:
@@ -144,8 +248,6 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                                                                 for f in Frames._fields)),
                     actions=np.zeros((len(received) // params.frames_per_decision, len(agents)), dtype=np.int64),
                     ground_truth=ground_truth, metadata={"name": "online", "created_by": "flatland infer --method smc"})
-    if cache_dir is not None and len(received) % params.frames_per_decision == 0:
-        save_tables(Path(cache_dir) / f"tables_{tables_key(stim, settings)}.npz", tables)
     posts = np.asarray(run.posteriors)
     names = [scene.entities[a].name for a in agents]
     summary = summarise_posterior(posts[-1], log_evidence=float(run.log_evidence[-1]),
@@ -153,13 +255,56 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                                   strengths=mf.strengths, alphas=alphas, agent_names=names,
                                   goal_labels=[goal_labels(scene, a) for a in agents],
                                   times=(tables.steps + 1) * params.decision_seconds)
-    return OnlineResult(summary, run, tables, stim, log_prior, np.array(step_seconds), np.array(filter_seconds),
-                        time.perf_counter() - started)
+    result = OnlineResult(summary, run, tables, stim, log_prior, np.array(step_seconds), np.array(filter_seconds),
+                          time.perf_counter() - started, settings, tuple(r[7] for r in results),
+                          np.array(alive_fraction))
+    if result.complete:
+        _save(result, cache_dir)
+    return result
 
 
-def offline_summary(result: OnlineResult, mf: ModelFile, *, beta: float = 20.0) -> tuple[GSPISummary, np.ndarray]:
+def _ready(_) -> bool:
+    """A worker's warm-up task (unpickling it imports the planner)."""
+    return True
+
+
+def _save(result: OnlineResult, cache_dir: Path | None) -> None:
+    """The complete tables into the cache ``--method enum`` reads (when the stimulus ended on a decision step)."""
+    stim = result.stimulus
+    if cache_dir is not None and stim.n_frames % stim.params.frames_per_decision == 0:
+        save_tables(Path(cache_dir) / f"tables_{tables_key(stim, result.settings)}.npz", result.tables)
+
+
+def complete_tables(result: OnlineResult, *, workers: int | None = None, cache_dir: Path | None = None,
+                    progress: bool = False) -> OnlineResult:
+    """``result`` with the table entries that pruning skipped computed (on ``workers`` processes), bit-identical
+    to computing the tables offline; saved in the cache under ``cache_dir`` when given."""
+    if result.complete:
+        return result
+    stim, settings = result.stimulus, result.settings
+    steps = [k for k, n in enumerate(result.computed) if not n.entries.all() or not n.pairs.all()
+             or not (n.own_goals.all() and n.other_goals.all())]
+    jobs = [(stim, int(result.tables.steps[k]), settings, result.computed[k].complement()) for k in steps]
+    rest = run_step_jobs(jobs, workers=workers, desc="tables skipped online", progress=progress)
+    t = result.tables
+    parts = []
+    for k, step in enumerate(t.steps):
+        partial = (int(step), t.distance[k], t.action_values[:, k], t.delta_own[:, k], t.delta_other[:, k],
+                   tuple(t.seconds[k]), None, result.computed[k])
+        parts.append(complete_step_tables(partial, rest[int(step)]) if int(step) in rest else partial)
+    full = stack_step_tables(parts, stim.scene)
+    completed = result._replace(tables=full, computed=tuple(p[7] for p in parts))
+    _save(completed, cache_dir)
+    return completed
+
+
+def offline_summary(result: OnlineResult, mf: ModelFile, *, beta: float = 20.0, workers: int | None = None,
+                    cache_dir: Path | None = None) -> tuple[GSPISummary, np.ndarray]:
     """The exact (enumeration) answer from the same tables and prior, the reference the online SMC
-    approximates, and the exact running log evidence log p(x_{1:t}) (T,). ``mf`` is the model file of the run."""
+    approximates, and the exact running log evidence log p(x_{1:t}) (T,). ``mf`` is the model file of the run.
+    Tables that pruning left incomplete are completed first (``complete_tables``, on ``workers`` processes;
+    pass the completed result in to avoid computing them twice)."""
+    result = complete_tables(result, workers=workers, cache_dir=cache_dir)
     scene = result.stimulus.scene
     agents = scene.agent_indices
     log_prior = result.log_prior
@@ -185,4 +330,5 @@ def stimulus_frames(stim: Stimulus) -> Iterator[WorldState]:
 
 
 __all__ = ["Transition", "transitions", "prior_grid", "run_online", "offline_summary", "OnlineResult",
+           "complete_tables", "needed_entries", "DEAD_PENALTY",
            "stimulus_frames"]

@@ -60,7 +60,7 @@ class TransitionCache:
     def __init__(self, root: WorldState, slot: int, strength: float, other_actions: dict[int, int] | None = None):
         self.root, self.slot, self.strength = root, slot, float(strength)
         self.other_actions = dict(other_actions or {})
-        self.paths: dict[tuple[int, ...], tuple[WorldState, list[int]]] = {}
+        self.paths: dict[tuple[int, ...], tuple[WorldState, list[int], list]] = {}  # (state, actions, positions)
         self.simulated = 0  # decision steps actually simulated (the rest were shared)
 
     def matches(self, root: WorldState, slot: int, strength: float, other_actions: dict[int, int] | None) -> bool:
@@ -115,27 +115,29 @@ def search(sim: Simulator, root: WorldState, slot: int, strength: float, potenti
     transitions = 0
     gamma = config.discount
 
-    def simulate(node: _Node, action: int) -> tuple[WorldState, list[int]]:
+    def simulate(node: _Node, action: int) -> tuple[WorldState, list[int], list]:
         sim.restore(node.state)
         acts = list(actions_of)
         acts[slot] = action
         sim.advance(acts, strengths)
         leaf = node.depth + 1 >= config.max_depth  # the same for every search sharing a cache: same path length
-        return sim.snapshot(), [] if leaf else distinct_actions(sim, slot)[0]
+        state = sim.snapshot()
+        # positions as Python lists once per state: potentials read them so (every objective sharing the cache)
+        return state, [] if leaf else distinct_actions(sim, slot)[0], state.positions.tolist()
 
     def expand(node: _Node, action: int) -> _Node:
         nonlocal transitions
         path = node.path + (action,)
         if shared is None:
-            state, next_actions = simulate(node, action)
+            state, next_actions, positions = simulate(node, action)
         else:
             hit = shared.paths.get(path)
             if hit is None:
                 hit = shared.paths[path] = simulate(node, action)
                 shared.simulated += 1
-            state, next_actions = hit
+            state, next_actions, positions = hit
         transitions += 1
-        phi = potential(state.positions, state.attached)
+        phi = potential(positions, state.attached)
         reward = phi - node.phi - ACTION_COSTS[action]
         child = _Node(state, phi, next_actions, node.depth + 1, reward, path)
         child.value = _rollout(child) if config.rollout_steps else 0.0

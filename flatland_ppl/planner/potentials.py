@@ -130,6 +130,10 @@ class Potential:
         return max(0.0, d - self.geo.radii[a] - self.geo.radii[b])
 
     def __call__(self, positions, attached) -> float:
+        """phi at entity ``positions`` (n, 2) and ``attached`` (m,). Positions are read as Python floats (the
+        planner's inner loop: much faster than NumPy scalars, and the same IEEE arithmetic)."""
+        if isinstance(positions, np.ndarray):
+            positions = positions.tolist()
         obj = self.objective
         if obj.hinder:
             cost = min(-self.owner_potential(positions, attached), HINDER_CAP)
@@ -142,7 +146,7 @@ class Potential:
         goal = obj.goal
         i, x = self.actor, self.mover
         held = attached[self.slot[i]]
-        if goal.achieved(self.scene, np.asarray(positions)):
+        if goal.achieved(self.scene, positions if goal.kind == ON else np.asarray(positions)):
             return 0.0 if held == -1 else -RELEASE_COST
         cost = 0.0
         if x != i:
@@ -195,11 +199,21 @@ def symbolic_facts(scene: SceneSpec, positions, attached) -> frozenset:
 
 def _physical_cost(scene, positions):
     geo = geometry(scene)
+    positions = np.asarray(positions, dtype=float).tolist()  # Python floats: faster, same arithmetic
 
     def gap(a, b):
         return max(0.0, math.dist(positions[a], positions[b]) - geo.radii[a] - geo.radii[b])
 
+    memo: dict = {}
+
     def cost(op: SubGoal, facts) -> float:
+        """The cost of a sub-goal from this state (it does not depend on ``facts``), memoised per search."""
+        value = memo.get(op)
+        if value is None:
+            value = memo[op] = _cost(op)
+        return value
+
+    def _cost(op: SubGoal) -> float:
         if op.op in ("grab", "release"):
             return GRAB_COST
         if op.op == "reach":
