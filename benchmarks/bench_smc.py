@@ -53,7 +53,7 @@ def one(stim, mf, *, simulations, depth, workers, particles, margin, video_speed
     steady = r.wall_seconds - r.step_seconds[0]  # after the first step: workers started, filter compiled
     return {
         "simulations": simulations, "depth": depth, "prune_margin": margin, "video_speed": video_speed,
-        "decision_steps": steps, "wall_seconds": r.wall_seconds, "video_seconds": steps * stim.params.decision_seconds,
+        "decision_steps": steps, "wall_seconds": r.wall_seconds, "warmup_seconds": r.warmup_seconds, "video_seconds": steps * stim.params.decision_seconds,
         "steps_per_second": steps / r.wall_seconds,  # all steps, from the first frame read to the last posterior
         "steady_steps_per_second": (steps - 1) / steady,
         "first_step_seconds": float(r.step_seconds[0]),

@@ -372,7 +372,8 @@ def cmd_infer_smc(args, mf: ModelFile) -> int:
     finally:
         bar.close()
     stim = result.stimulus
-    online_queries = float(result.query_fraction.mean())
+    online_fractions = result.query_fraction  # before completing the tables
+    online_queries = float(online_fractions.mean())
     if not args.no_offline:
         result = complete_tables(result, workers=args.workers, cache_dir=args.out / "cache", progress=True)
     offline, exact_ev = (None, None) if args.no_offline else offline_summary(result, mf, beta=args.beta)
@@ -388,6 +389,7 @@ def cmd_infer_smc(args, mf: ModelFile) -> int:
                       "resampled_steps": int(np.asarray(run.resampled).sum()),
                       "log_evidence": np.asarray(run.log_evidence).tolist(),
                       "step_seconds": result.step_seconds.tolist(), "wall_seconds": result.wall_seconds,
+                      "warmup_seconds": result.warmup_seconds,
                       "prune_margin": args.prune_margin, "online_query_fraction": online_queries,
                       "alive_fraction": result.alive_fraction.tolist()}
     if offline is not None:
@@ -403,10 +405,13 @@ def cmd_infer_smc(args, mf: ModelFile) -> int:
                    n_particles=args.particles)
     plot_smc_diagnostics(result.summary.timeline_times, np.asarray(run.ess), np.asarray(run.resampled),
                          np.asarray(run.log_evidence), out / "smc_diagnostics.png", n_particles=args.particles,
-                         exact_log_evidence=exact_ev)
+                         exact_log_evidence=exact_ev,
+                         query_fraction=online_fractions if args.prune_margin is not None else None,
+                         alive_fraction=result.alive_fraction if args.prune_margin is not None else None)
     print("\n".join(plain_language(result.summary)))
     steps = len(result.step_seconds)
-    print(f"SMC: {steps} steps in {result.wall_seconds:.1f} s ({steps / result.wall_seconds:.1f} steps/s; the video "
+    print(f"SMC: {steps} steps in {result.wall_seconds:.1f} s after {result.warmup_seconds:.1f} s of warm-up "
+          f"({steps / result.wall_seconds:.1f} steps/s; the video "
           f"plays {1 / params.decision_seconds:.0f}); {int(np.asarray(run.resampled).sum())} resampling steps; "
           f"final ESS {float(run.ess[-1]):.0f} of {args.particles}; {100 * online_queries:.0f} % of the planner "
           f"queries computed online")

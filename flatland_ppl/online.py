@@ -122,6 +122,7 @@ class OnlineResult(NamedTuple):
     settings: TableSettings
     computed: tuple[Needed, ...]  # (T,) what each step's tables hold
     alive_fraction: np.ndarray  # (T,) fraction of the grid's hypotheses not pruned when the step was assimilated
+    warmup_seconds: float  # starting the workers and compiling the filter, before the first frame was read
 
     @property
     def complete(self) -> bool:
@@ -194,6 +195,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
     results, step_seconds, filter_seconds, alive_fraction = [], [], [], []
     out = {k: [] for k in ("posteriors", "log_evidence", "ess", "resampled", "move_rate")}
     pool = get_context("spawn").Pool(workers) if workers > 1 else None
+    warming = time.perf_counter()
     try:
         # warm up before the first frame is read: the workers import the planner, and the filter compiles
         if pool is not None:
@@ -257,7 +259,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                                   times=(tables.steps + 1) * params.decision_seconds)
     result = OnlineResult(summary, run, tables, stim, log_prior, np.array(step_seconds), np.array(filter_seconds),
                           time.perf_counter() - started, settings, tuple(r[7] for r in results),
-                          np.array(alive_fraction))
+                          np.array(alive_fraction), started - warming)
     if result.complete:
         _save(result, cache_dir)
     return result

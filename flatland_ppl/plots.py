@@ -158,9 +158,13 @@ def plot_online_timeline(online: GSPISummary, offline: GSPISummary | None, path:
 
 
 def plot_smc_diagnostics(times: np.ndarray, ess: np.ndarray, resampled: np.ndarray, log_evidence: np.ndarray,
-                         path: Path, *, n_particles: int, exact_log_evidence: np.ndarray | None = None) -> Path:
-    """ESS after each step (resampling steps marked) and the running log-evidence estimate (vs exact)."""
-    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+                         path: Path, *, n_particles: int, exact_log_evidence: np.ndarray | None = None,
+                         query_fraction: np.ndarray | None = None, alive_fraction: np.ndarray | None = None) -> Path:
+    """ESS after each step (resampling steps marked), the running log-evidence estimate (vs exact) and, with
+    pruning, the share of hypotheses alive and of planner queries computed at each step."""
+    pruning = query_fraction is not None
+    fig, axes = plt.subplots(3 if pruning else 2, 1, figsize=(8, 7 if pruning else 5), sharex=True)
+    a, b = axes[:2]
     a.step(times, ess, where="post", color="k")
     a.plot(times[resampled], ess[resampled], "v", color="C3", ms=4, label="resampled + Gibbs moves")
     a.axhline(n_particles, color="grey", lw=0.8, ls=":")
@@ -171,8 +175,17 @@ def plot_smc_diagnostics(times: np.ndarray, ess: np.ndarray, resampled: np.ndarr
     if exact_log_evidence is not None:
         b.plot(times, exact_log_evidence, color="C0", ls="--", label="exact (enumeration)")
     b.set_ylabel("log p(x$_{1:t}$)")
-    b.set_xlabel("time (s)")
     b.legend(fontsize=8)
+    if pruning:
+        c = axes[2]
+        c.step(times, 100 * np.asarray(query_fraction), where="post", color="C2", label="planner queries computed")
+        if alive_fraction is not None:
+            c.step(times, 100 * np.asarray(alive_fraction), where="post", color="C1", label="hypotheses alive")
+        c.set_yscale("log")
+        c.set_ylim(0.01, 150)
+        c.set_ylabel("% (pruning)")
+        c.legend(fontsize=8)
+    axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

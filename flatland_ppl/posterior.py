@@ -102,7 +102,7 @@ def plain_language(s: GSPISummary) -> list[str]:
     for k, name in enumerate(s.agent_names):
         j = int(np.argmax(s.goal_label_probs[k]))
         lines.append(f"{name}: goal '{s.goal_labels[k][j]}' p = {_p(s.goal_label_probs[k, j])} "
-                     f"(entropy {s.goal_entropy_bits[k]:.2f} bits)")
+                     f"(entropy {max(0.0, float(s.goal_entropy_bits[k])):.2f} bits)")
     r = int(np.argmax(s.relationship_probs))
     lines.append(f"{s.agent_names[0]}–{s.agent_names[1]}: {RELATIONS[r]} p = {_p(s.relationship_probs[r])}")
     c = int(np.argmax(s.strength_comparison_probs))

@@ -130,3 +130,21 @@ def test_bad_prune_margins(stim, tmp_path, capsys):
             main(["infer", str(path), "--method", "smc", "--out", str(tmp_path / "o"), "--prune-margin", bad])
         assert err.value.code == 2
         assert "expected a number of nats > 0 or 'none'" in capsys.readouterr().err
+
+
+def test_cli_prune_margin_changes_what_is_computed_online_not_the_exact_answer(stim, tmp_path, capsys):
+    import json
+
+    path = tmp_path / "s.npz"
+    save_stimulus(path, stim)
+    runs = {}
+    for margin in ("3", "none"):
+        out = tmp_path / f"smc_{margin}"
+        assert main(["infer", str(path), "--method", "smc", "--out", str(out), "--particles", "500",
+                     "--simulations", "6", "--depth", "2", "--workers", "1", "--prune-margin", margin]) == 0
+        assert "of the planner queries computed online" in capsys.readouterr().out
+        runs[margin] = json.loads((out / "summary.json").read_text())
+        assert (out / "smc_diagnostics.png").stat().st_size > 0
+    assert runs["3"]["smc"]["online_query_fraction"] < 1.0 == runs["none"]["smc"]["online_query_fraction"]
+    assert runs["3"]["smc"]["prune_margin"] == 3.0 and runs["none"]["smc"]["prune_margin"] is None
+    assert runs["3"]["offline"]["log_evidence"] == runs["none"]["offline"]["log_evidence"]
