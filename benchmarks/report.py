@@ -124,6 +124,32 @@ def section_smc_speed(r):
     return rows + [""]
 
 
+def section_pruning(r):
+    if not r:
+        return []
+    rows = ["## Online pruning: what it changes (issue #5)", "",
+            f"`{r['command']}` on {r['machine']}; {r['n']} held-out test stimuli (seed 200), the default model file "
+            "and planner. Pruning is replayed from each stimulus's full tables (it depends only on the exact "
+            "posterior of the pruned target), and compared with the exact, unpruned posterior. \"timeline\": the "
+            "goal-label posterior after every step; \"final marginal\": any site (goal, strength, alpha) at the end.", "",
+            "| margin (nats) | planner queries computed online (mean) | largest timeline change (max / median over "
+            "stimuli) | largest final marginal change | largest exact mass of pruned hypotheses at the end | "
+            "stimuli whose final MAP was pruned |", "|---|---|---|---|---|---|"]
+    for margin, x in r["margins"].items():
+        rows.append(f"| {float(margin):.0f}{' (default)' if float(margin) == r['default_margin'] else ''} | "
+                    f"{100 * x['mean_query_fraction']:.0f} % | {x['max_abs_timeline_change']:.1e} / "
+                    f"{x['median_abs_timeline_change']:.1e} | {x['max_abs_final_marginal_change']:.1e} | "
+                    f"{x['max_final_pruned_mass']:.1e} | {x['map_lost']} of {r['n']} |")
+    p, f = r["smc_pruned_max_abs_error"], r["smc_full_max_abs_error"]
+    rows += ["", f"SMC with 1000 particles against the exact timeline (largest error over the steps, median / max over "
+             f"stimuli): {p['median']:.3f} / {p['max']:.3f} on the pruned target (default margin), {f['median']:.3f} / "
+             f"{f['max']:.3f} on the full one"
+             + (f"; with the per-agent Gibbs blocks only (no joint goals-and-alphas block) "
+                f"{r['smc_agent_blocks_max_abs_error']['median']:.3f} / {r['smc_agent_blocks_max_abs_error']['max']:.3f}"
+                if "smc_agent_blocks_max_abs_error" in r else "") + ".", ""]
+    return rows
+
+
 def section_continuous(r):
     if not r:
         return []
@@ -203,6 +229,7 @@ def main():
     lines += section_gspi_speed(load("gspi_speed.json"))
     lines += section_accuracy(load("accuracy.json"))
     lines += section_smc_speed(load("smc_speed.json"))
+    lines += section_pruning(load("pruning.json"))
     lines += section_continuous(load("continuous_speed.json"))
     lines += section_paper(load("paper_comparison.json"))
     lines += section_calibration(load("calibration.json"))

@@ -12,6 +12,7 @@ COMMANDS = [
     ["bench_gspi.py"],
     ["accuracy.py", "--n", "30"],
     ["bench_smc.py"],
+    ["pruning.py", "--n", "30"],
     ["bench_continuous.py"],
     ["paper_comparison.py"],
     ["calibration.py", "--n", "100"],

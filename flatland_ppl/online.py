@@ -60,7 +60,13 @@ def transitions(frames: Iterable[WorldState], scene: SceneSpec, params: PhysicsP
             before, t = state, t + 1
 
 
-AGENT_BLOCKS = ((0, 1, 2), (3, 4, 5))  # Gibbs blocks: each agent's (goal, strength, alpha) drawn jointly
+# Gibbs blocks of the rejuvenation moves: each agent's (goal, strength, alpha) drawn jointly, then both agents'
+# goals and alphas jointly (strengths fixed). The last block lets a particle go from "i helps j's goal g" to
+# "i and j both pursue g" in one move. With the agent blocks alone, SMC (1000 particles) was off the exact
+# goal posterior by up to 0.41 and 0.25 on 2 of 30 test stimuli; with it, by at most 0.07 (benchmarks/pruning.py).
+AGENT_BLOCKS = ((0, 1, 2), (3, 4, 5))
+SOCIAL_BLOCK = (0, 2, 3, 5)
+GIBBS_BLOCKS = AGENT_BLOCKS + (SOCIAL_BLOCK,)
 
 
 def prior_grid(mf: ModelFile, scene: SceneSpec) -> np.ndarray:
@@ -76,6 +82,17 @@ def prior_grid(mf: ModelFile, scene: SceneSpec) -> np.ndarray:
 
 
 DEAD_PENALTY = 1000.0  # nats below the step's best log L_t given to a pruned hypothesis
+
+
+def masked_step_log_likelihood(step_log_likelihood: jnp.ndarray, alive: jnp.ndarray) -> jnp.ndarray:
+    """log L_t(H) with every pruned hypothesis set DEAD_PENALTY nats below the step's best alive one."""
+    best = jnp.max(jnp.where(alive, step_log_likelihood, -jnp.inf))
+    return jnp.where(alive, step_log_likelihood, best - DEAD_PENALTY)
+
+
+def prune(alive: np.ndarray, log_target: np.ndarray, margin: float) -> np.ndarray:
+    """The hypotheses still alive after a step: alive before, and within ``margin`` nats of the best."""
+    return alive & (log_target >= log_target[alive].max() - margin)
 
 
 def needed_entries(alive: np.ndarray, own: np.ndarray, helped: np.ndarray, hindered: np.ndarray, alphas,
@@ -166,9 +183,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
 
     @jax.jit
     def contract(tables, alive):
-        ll = step_log_likelihoods(tables, alphas, **policy)[0]
-        best = jnp.max(jnp.where(alive, ll, -jnp.inf))
-        return jnp.where(alive, ll, best - DEAD_PENALTY)
+        return masked_step_log_likelihood(step_log_likelihoods(tables, alphas, **policy)[0], alive)
 
     workers = max(1, workers or os.cpu_count() or 1)
     lookahead = max(1, lookahead or 2 * workers)
@@ -208,7 +223,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                  "own_objective": own, "help_objective": helped, "hinder_objective": hindered}
         jax.block_until_ready(smc.step(jax.random.PRNGKey(0), state, contract(dummy, jnp.asarray(alive)),
                                        ess_threshold=ess_threshold, resampler=resampler, n_sweeps=n_sweeps,
-                                       blocks=AGENT_BLOCKS))
+                                       blocks=GIBBS_BLOCKS))
         started = time.perf_counter()  # the wall time counts from the first frame read
         stream = pool.imap(transition_tables, jobs()) if pool else map(transition_tables, jobs())
         for r in stream:
@@ -220,10 +235,9 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
             key, sub = jax.random.split(key)
             alive_fraction.append(float(alive.mean()))
             state, info = smc.step(sub, state, contract(tables, jnp.asarray(alive)), ess_threshold=ess_threshold,
-                                   resampler=resampler, n_sweeps=n_sweeps, blocks=AGENT_BLOCKS)
+                                   resampler=resampler, n_sweeps=n_sweeps, blocks=GIBBS_BLOCKS)
             if pruning:
-                target = np.asarray(state.log_target)
-                alive = alive & (target >= target[alive].max() - prune_margin)
+                alive = prune(alive, np.asarray(state.log_target), prune_margin)
                 latest["needed"] = needed_entries(alive, *objective_index, alphas, mf.own_weight_when_social,
                                                   n_objectives)
             slots.release()
@@ -332,5 +346,5 @@ def stimulus_frames(stim: Stimulus) -> Iterator[WorldState]:
 
 
 __all__ = ["Transition", "transitions", "prior_grid", "run_online", "offline_summary", "OnlineResult",
-           "complete_tables", "needed_entries", "DEAD_PENALTY",
+           "complete_tables", "needed_entries", "GIBBS_BLOCKS", "masked_step_log_likelihood", "prune", "DEAD_PENALTY",
            "stimulus_frames"]

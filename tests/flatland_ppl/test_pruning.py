@@ -148,3 +148,14 @@ def test_cli_prune_margin_changes_what_is_computed_online_not_the_exact_answer(s
     assert runs["3"]["smc"]["online_query_fraction"] < 1.0 == runs["none"]["smc"]["online_query_fraction"]
     assert runs["3"]["smc"]["prune_margin"] == 3.0 and runs["none"]["smc"]["prune_margin"] is None
     assert runs["3"]["offline"]["log_evidence"] == runs["none"]["offline"]["log_evidence"]
+
+
+def test_prune_keeps_what_is_within_the_margin_and_never_revives():
+    from flatland_ppl.online import DEAD_PENALTY, masked_step_log_likelihood, prune
+
+    target = np.array([0.0, -5.0, -31.0, -29.0])
+    alive = prune(np.array([True, True, True, False]), target, 30.0)
+    np.testing.assert_array_equal(alive, [True, True, False, False])  # -29 was dead already
+    ll = np.array([-1.0, -2.0, 5.0, 7.0])
+    masked = np.asarray(masked_step_log_likelihood(jnp.asarray(ll), jnp.asarray(alive)))
+    np.testing.assert_array_equal(masked, [-1.0, -2.0, -1.0 - DEAD_PENALTY, -1.0 - DEAD_PENALTY])

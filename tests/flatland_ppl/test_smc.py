@@ -230,11 +230,16 @@ def test_cli_enum_refuses_a_stream_file(tiny, tmp_path, capsys):
     assert "a stream file is read by --method smc" in capsys.readouterr().err
 
 
-def test_block_gibbs_leaves_the_target_invariant():
+@pytest.mark.parametrize("blocks", [((0, 1, 2), (3, 4, 5)), ((0, 1, 2), (3, 4, 5), (0, 2, 3, 5))],
+                         ids=["agent blocks", "online GIBBS_BLOCKS (overlapping)"])
+def test_block_gibbs_leaves_the_target_invariant(blocks):
+    from flatland_ppl.online import GIBBS_BLOCKS
+
+    assert blocks[:2] == GIBBS_BLOCKS[:2] and (len(blocks) == 2 or blocks == GIBBS_BLOCKS)
     prior, ll, post, _ = synthetic_problem(seed=4, T=3)
     target = jnp.asarray(prior + ll.sum(axis=0))
     state = smc.init(jax.random.PRNGKey(2), target, 40000)
-    moved = smc.gibbs_sweep(jax.random.PRNGKey(3), state.particles, target, ((0, 1, 2), (3, 4, 5)))
+    moved = smc.gibbs_sweep(jax.random.PRNGKey(3), state.particles, target, blocks)
     after = np.zeros(target.size)
     np.add.at(after, np.ravel_multi_index(tuple(np.asarray(moved).T), SHAPE), 1 / 40000)
     for exact, approx in zip(marginals(post[-1]), marginals(after.reshape(SHAPE))):
