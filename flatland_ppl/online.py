@@ -6,8 +6,8 @@ t: s^t -> s^{t+1}; its likelihood tables (physics predictions and planner querie
 are computed in a pool of worker processes that runs ahead of the filter while frames keep coming, and the
 step's log L_t(H) over the grid (``gspi.step_log_likelihoods``) is assimilated by
 ``inference.smc.step``. After every step the particle posterior gives the online answer to "what does the
-model believe at 2.3 s?"; at the end the tables of all steps are saved in the same cache as ``--method enum``
-uses, so the exact (offline) answer costs only the contraction.
+model believe at 2.3 s?"; at the end the tables of all steps (once complete: see pruning) are saved in the
+same cache as ``--method enum`` uses, so the exact (offline) answer costs only the contraction.
 
 Pruning (``prune_margin``, default 30 nats). The planner queries are the whole cost, and the posterior
 concentrates within a few seconds: a hypothesis whose filtered log posterior falls more than ``prune_margin``
