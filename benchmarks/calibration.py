@@ -15,7 +15,6 @@ import json
 import os
 import platform
 import time
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +23,7 @@ from results_io import save_result
 from flatland_ppl.calibration import pit_values, plot_ecdf_pit, simulate_from_prior, streams, uniformity_tests
 from flatland_ppl.infer import run_gspi
 from flatland_ppl.model_file import DEFAULT_MODEL, load_model_file
+from flatland_ppl.parallel import imap_progress
 
 HERE = Path(__file__).parent
 ROOT = HERE.parent
@@ -66,7 +66,6 @@ def run_one(job) -> tuple[int, float]:
 
 
 def main(args):
-    from tqdm import tqdm
 
     out = Path(args.results_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -79,17 +78,9 @@ def main(args):
         recorded.write_text(json.dumps(settings, indent=1))
     todo = [i for i in range(args.n) if not (out / f"stim_{i:05d}.json").exists()]
     jobs = [(i, settings, str(out)) for i in todo]
-    workers = max(1, min(args.workers or os.cpu_count() or 1, len(jobs)))
-    bar = tqdm(total=args.n, initial=args.n - len(todo), desc="calibration", unit="stim")
-    if workers == 1:
-        for job in jobs:
-            run_one(job)
-            bar.update()
-    else:
-        with get_context("spawn").Pool(workers) as pool:
-            for _ in pool.imap_unordered(run_one, jobs):
-                bar.update()
-    bar.close()
+    for _ in imap_progress(run_one, jobs, workers=args.workers, desc="calibration", unit="stim", total=args.n,
+                           initial=args.n - len(todo)):
+        pass
 
     rows = [json.loads((out / f"stim_{i:05d}.json").read_text()) for i in range(args.n)]
     names = list(rows[0]["pit"])

@@ -11,7 +11,6 @@ import csv
 import json
 import os
 from dataclasses import asdict, dataclass
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +21,7 @@ from physics.stimulus import Stimulus, StimulusError, load_stimulus, save_stimul
 
 from .agents import run_episode
 from .goals import Goal, personal_goals
+from .parallel import imap_progress
 from .planner.hierarchical import AgentMind, PlannerConfig
 from .planner.mcts import MCTSConfig
 from .planner.potentials import geometry
@@ -216,7 +216,6 @@ def _complete(path: Path) -> bool:
 def generate(out: Path, *, n: int, seed: int, config: GeneratorConfig = GeneratorConfig(), workers: int | None = None,
              progress: bool = True) -> Path:
     """Write ``n`` stimuli and ``manifest.csv`` into ``out``; resumes where a previous run stopped."""
-    from tqdm import tqdm
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -229,18 +228,10 @@ def generate(out: Path, *, n: int, seed: int, config: GeneratorConfig = Generato
     else:
         settings.write_text(json.dumps(wanted, indent=1))
     todo = [i for i in range(n) if not _complete(out / f"stim_{i:05d}.npz")]
-    workers = min(workers or os.cpu_count() or 1, max(1, len(todo)))
     jobs = [(i, seed, config, str(out)) for i in todo]
-    bar = tqdm(total=n, initial=n - len(todo), desc="generate", unit="stim", disable=not progress)
-    if workers == 1:
-        for job in jobs:
-            _worker(job)
-            bar.update()
-    else:
-        with get_context("spawn").Pool(workers) as pool:
-            for _ in pool.imap_unordered(_worker, jobs):
-                bar.update()
-    bar.close()
+    for _ in imap_progress(_worker, jobs, workers=workers, desc="generate", unit="stim", progress=progress, total=n,
+                           initial=n - len(todo)):
+        pass
     return write_manifest(out, n)
 
 

@@ -25,10 +25,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import time
 from dataclasses import asdict, dataclass, replace
-from multiprocessing import get_context
 from pathlib import Path
 from typing import NamedTuple
 
@@ -115,6 +113,9 @@ class Needed(NamedTuple):
         partial_goals = ~(self.own_goals.all(axis=1) & self.other_goals.all(axis=1))  # (2,)
         entries = ~self.entries | partial_goals[:, None, None]
         return Needed(entries, ~self.pairs, np.ones_like(self.own_goals), np.ones_like(self.other_goals))
+
+    def is_everything(self) -> bool:
+        return bool(self.entries.all() and self.pairs.all() and self.own_goals.all() and self.other_goals.all())
 
     def fraction(self) -> float:
         """The fraction of the step's planner queries asked for."""
@@ -352,23 +353,10 @@ def _compute(stim: Stimulus, settings: TableSettings, *, workers, cache_dir, pro
 
 def run_step_jobs(jobs: list, *, workers: int | None, desc: str, progress: bool) -> dict[int, tuple]:
     """``_step_tables`` of every job, on ``workers`` processes (default: every core), by decision step."""
-    from tqdm import tqdm
+    from .parallel import imap_progress
 
-    results = {}
-    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
-    bar = tqdm(total=len(jobs), desc=desc, unit="step", disable=not progress)
-    if workers == 1:
-        for job in jobs:
-            r = _step_tables(job)
-            results[r[0]] = r
-            bar.update()
-    else:
-        with get_context("spawn").Pool(workers) as pool:
-            for r in pool.imap_unordered(_step_tables, jobs, chunksize=2):
-                results[r[0]] = r
-                bar.update()
-    bar.close()
-    return results
+    return {r[0]: r for r in imap_progress(_step_tables, jobs, workers=workers, desc=desc, unit="step",
+                                           progress=progress, chunksize=2)}
 
 
 def save_tables(path: Path, tables: Tables, predictions: Predictions | None = None) -> None:

@@ -144,8 +144,7 @@ class OnlineResult(NamedTuple):
     @property
     def complete(self) -> bool:
         """Whether every step's tables are complete (no pruning happened, or ``complete_tables`` ran)."""
-        return all(n.entries.all() and n.pairs.all() and n.own_goals.all() and n.other_goals.all()
-                   for n in self.computed)
+        return all(n.is_everything() for n in self.computed)
 
     @property
     def query_fraction(self) -> np.ndarray:
@@ -298,8 +297,7 @@ def complete_tables(result: OnlineResult, *, workers: int | None = None, cache_d
     if result.complete:
         return result
     stim, settings = result.stimulus, result.settings
-    steps = [k for k, n in enumerate(result.computed) if not n.entries.all() or not n.pairs.all()
-             or not (n.own_goals.all() and n.other_goals.all())]
+    steps = [k for k, n in enumerate(result.computed) if not n.is_everything()]
     jobs = [(stim, int(result.tables.steps[k]), settings, result.computed[k].complement()) for k in steps]
     rest = run_step_jobs(jobs, workers=workers, desc="tables skipped online", progress=progress)
     t = result.tables

@@ -1,0 +1,35 @@
+"""One way to run independent jobs on the cores with a progress bar: ``imap_progress``.
+
+Worker processes are spawned (no fork: JAX and pymunk state never cross), one per core by default; with one
+worker the jobs run in this process. Results arrive as they finish, in no fixed order.
+"""
+
+from __future__ import annotations
+
+import os
+from multiprocessing import get_context
+from typing import Any, Callable, Iterator, Sequence
+
+
+def imap_progress(fn: Callable[[Any], Any], jobs: Sequence, *, workers: int | None, desc: str, unit: str,
+                  progress: bool = True, total: int | None = None, initial: int = 0,
+                  chunksize: int = 1) -> Iterator[Any]:
+    """``fn(job)`` for every job on ``workers`` processes (default: every core), yielded as each finishes, with
+    a tqdm bar (``total``/``initial`` when the jobs are the rest of a resumed run)."""
+    from tqdm import tqdm
+
+    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    bar = tqdm(total=len(jobs) if total is None else total, initial=initial, desc=desc, unit=unit,
+               disable=not progress)
+    try:
+        if workers == 1:
+            for job in jobs:
+                yield fn(job)
+                bar.update()
+        else:
+            with get_context("spawn").Pool(workers) as pool:
+                for out in pool.imap_unordered(fn, jobs, chunksize=chunksize):
+                    yield out
+                    bar.update()
+    finally:
+        bar.close()
