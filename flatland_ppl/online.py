@@ -63,7 +63,7 @@ def transitions(frames: Iterable[WorldState], scene: SceneSpec, params: PhysicsP
 # Gibbs blocks of the rejuvenation moves: each agent's (goal, strength, alpha) drawn jointly, then both agents'
 # goals and alphas jointly (strengths fixed). The last block lets a particle go from "i helps j's goal g" to
 # "i and j both pursue g" in one move. With the agent blocks alone, SMC (1000 particles) was off the exact
-# goal posterior by up to 0.41 and 0.25 on 2 of 30 test stimuli; with it, by at most 0.07 (benchmarks/pruning.py).
+# goal posterior by up to 0.41 and 0.25 on 2 of 30 test stimuli; with it, by at most 0.073 (benchmarks/pruning.py).
 AGENT_BLOCKS = ((0, 1, 2), (3, 4, 5))
 SOCIAL_BLOCK = (0, 2, 3, 5)
 GIBBS_BLOCKS = AGENT_BLOCKS + (SOCIAL_BLOCK,)
