@@ -26,7 +26,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
 
 clean:
-	rm -rf $(VENV) demo_output
+	rm -rf $(VENV) demo_output *.egg-info
 
 figures: $(STAMP)
 	$(VENV)/bin/flatland demo --out docs/demo

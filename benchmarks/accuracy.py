@@ -1,7 +1,7 @@
 """GSPI accuracy against ground truth (issue #4) on held-out generated stimuli in the paper's set-up
 (2 agents, 1 object, 4 landmarks, 10 s, relationships mixed).
 
-Generates N stimuli (seed 200, never used elsewhere, nor for choosing settings) with ``flatland_ppl.generate``, runs GSPI on each with
+Generates N stimuli (seed 200, never used elsewhere, nor for choosing settings) with ``flatland_ppl.agents.generator``, runs GSPI on each with
 ``models/gspi.py`` (each result written to ``RESULTS_DIR/gspi/stim_XXXXX.json`` as it finishes; a rerun
 resumes), then reports:
 - goal: Pearson r between the posterior over the 12 goal labels and the one-hot true label (all stimuli x
@@ -19,13 +19,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from flatland_ppl.generate import GeneratorConfig, generate
-from flatland_ppl.infer import run_gspi
-from flatland_ppl.posterior import RELATIONS, to_json
-from physics.stimulus import load_stimulus
-
 from results_io import save_result
+
+from flatland_ppl.agents.generator import GeneratorConfig, generate
+from flatland_ppl.gspi.run import run_exact
+from flatland_ppl.physics.stimulus import load_stimulus
+from flatland_ppl.results.summary import RELATIONS, summarise, to_json
+from flatland_ppl.settings import Execution, SearchBudget
 
 HERE = Path(__file__).parent
 
@@ -42,8 +42,11 @@ def main(args):
             continue
         stim = load_stimulus(stim_dir / f"stim_{i:05d}.npz")
         t = time.perf_counter()
-        summary, _, _ = run_gspi(stim, beta=args.beta, simulations=args.simulations, depth=args.depth,
-                                 workers=args.workers, stride=args.stride, cache_dir=root / "cache", progress=False)
+        summary = summarise(run_exact(stim, observer={"beta": args.beta},
+                                      budget=SearchBudget(simulations=args.simulations, depth=args.depth,
+                                                          stride=args.stride),
+                                      execution=Execution(workers=args.workers, cache_dir=root / "cache",
+                                                          progress=False)))
         payload = to_json(summary)
         payload["seconds"] = time.perf_counter() - t
         payload["ground_truth"] = stim.ground_truth

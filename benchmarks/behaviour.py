@@ -22,12 +22,11 @@ import time
 from multiprocessing import get_context
 
 import numpy as np
-
-from flatland_ppl.agents import run_episode
-from flatland_ppl.generate import GeneratorConfig, sample_setup, stimulus_seed
-from flatland_ppl.planner.hierarchical import AgentMind
-
 from results_io import save_result
+
+from flatland_ppl.agents.episodes import run_episode
+from flatland_ppl.agents.generator import GeneratorConfig, sample_setup, stimulus_seed
+from flatland_ppl.agents.planner.hierarchical import AgentMind
 
 CONFIG = GeneratorConfig(alpha_levels=(0.0,), require_reachable=True)
 

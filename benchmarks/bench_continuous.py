@@ -13,12 +13,15 @@ import shutil
 import time
 from pathlib import Path
 
-from flatland_ppl.continuous import continuous_likelihood, run_continuous
-from flatland_ppl.generate import demo_stimulus
-from flatland_ppl.likelihood import TableSettings, compute_tables
-from flatland_ppl.model_file import load_model_file
-
 from results_io import save_result
+
+from flatland_ppl.agents.generator import demo_stimulus
+from flatland_ppl.gspi.continuous import continuous_likelihood, run_continuous
+from flatland_ppl.gspi.model_file import load_model_file
+from flatland_ppl.gspi.prepare import prepare
+from flatland_ppl.gspi.tables import TableSettings, compute_tables
+from flatland_ppl.results.particles import summarise_continuous
+from flatland_ppl.settings import Execution
 
 WORK = Path(__file__).parent / "work" / "continuous"
 MODEL = Path(__file__).resolve().parents[1] / "models" / "gspi_continuous.py"
@@ -33,16 +36,17 @@ def timed(fn):
 def main(args):
     stim = demo_stimulus()
     shutil.rmtree(WORK, ignore_errors=True)  # every table from scratch
-    grid, grid_wall = timed(lambda: compute_tables(stim, TableSettings(), workers=args.workers, progress=False))
+    execution = Execution(workers=args.workers, cache_dir=WORK, progress=False)
+    grid, grid_wall = timed(lambda: compute_tables(stim, TableSettings(), Execution(workers=args.workers,
+                                                                                  progress=False)))
     mf = load_model_file(MODEL)
-    lik = continuous_likelihood(stim, mf, lattice_levels=args.levels, workers=args.workers, cache_dir=WORK,
-                                progress=False)
+    lik = continuous_likelihood(stim, prepare(stim.scene, mf, lattice_levels=args.levels), execution)
     lattice, lattice_wall = timed(lik.host_tables)
     samplers = {}
     for method, particles in (("is", 1000), ("smc", 256)):
-        (summary, weighted, _), seconds = timed(lambda: run_continuous(
-            stim, mf, method=method, n_particles=particles, proposal="adaptive", lattice_levels=args.levels,
-            workers=args.workers, cache_dir=WORK, progress=False))
+        run, seconds = timed(lambda: run_continuous(stim, mf, method=method, particles=particles, proposal="adaptive",
+                                                    lattice_levels=args.levels, execution=execution))
+        summary, weighted = summarise_continuous(run), run.particles
         samplers[method] = {"particles": particles, "seconds_with_cached_tables": seconds,
                             "force_means": summary.strength_mean.tolist(), "force_sds": summary.strength_sd.tolist(),
                             "ess": float(weighted.ess), "pareto_k": float(weighted.pareto_k)}

@@ -13,23 +13,23 @@ import time
 
 import jax
 import numpy as np
-
-from flatland_ppl.generate import demo_stimulus
-from flatland_ppl.gspi import GSPILikelihood, log_likelihood_grid
-from flatland_ppl.inference import enumerate_model
-from flatland_ppl.likelihood import TableSettings, compute_tables
-from flatland_ppl.model_file import load_model_file
-
 from results_io import save_result
+
+from flatland_ppl.agents.generator import demo_stimulus
+from flatland_ppl.gspi.contraction import log_likelihood_grid
+from flatland_ppl.gspi.prepare import prepare
+from flatland_ppl.gspi.tables import compute_tables
+from flatland_ppl.inference import enumerate_model
+from flatland_ppl.settings import Execution, SearchBudget
 
 
 def main(args):
     stim = demo_stimulus()
-    mf = load_model_file(None)
-    settings = TableSettings(strengths=mf.strengths, n_simulations=args.simulations, max_depth=args.depth,
-                             stride=args.stride)
+    prepared = prepare(stim.scene, None, budget=SearchBudget(simulations=args.simulations, depth=args.depth,
+                                                             stride=args.stride))
+    mf = prepared.model
     t0 = time.perf_counter()
-    tables = compute_tables(stim, settings, workers=args.workers, progress=False)
+    tables = compute_tables(stim, prepared.tables, Execution(workers=args.workers, progress=False))
     tables_wall = time.perf_counter() - t0
     physics_cpu, planner_cpu = tables.seconds.sum(axis=0)
     host = {k: np.asarray(v) for k, v in tables._asdict().items()}
@@ -39,12 +39,7 @@ def main(args):
     for _ in range(args.repeat):
         grid(host).block_until_ready()
     contraction = (time.perf_counter() - t1) / args.repeat
-    scene = stim.scene
-    from flatland_ppl.goals import personal_goals
-
-    labels = [[g.label(scene, a) for g in personal_goals(scene, a)] for a in scene.agent_indices]
-    lik = GSPILikelihood(lambda: tables, n_goals=10, strengths=mf.strengths, alphas=mf.alphas,
-                         agent_names=[scene.entities[a].name for a in scene.agent_indices], goal_labels=labels)
+    lik = prepared.likelihood(lambda: tables)
     t2 = time.perf_counter()
     result = enumerate_model(mf.model, lik)
     enumeration = time.perf_counter() - t2
@@ -70,6 +65,7 @@ def main(args):
 
 
 if __name__ == "__main__":
+    jax.config.update("jax_enable_x64", True)  # this script is an entry point: it chooses JAX's precision
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--simulations", type=int, default=48)

@@ -12,12 +12,11 @@ import os
 import platform
 import time
 
-
-from physics import Simulator, reset
-from flatland_ppl.generate import GeneratorConfig, sample_setup, stimulus_seed
-from flatland_ppl.agents import run_episode
-
 from results_io import save_result
+
+from flatland_ppl.agents.episodes import run_episode
+from flatland_ppl.agents.generator import GeneratorConfig, sample_setup, stimulus_seed
+from flatland_ppl.physics import Simulator, reset
 
 
 def transition_cost(scene, repeat=3000):
@@ -52,7 +51,7 @@ def main(args):
     result = {
         "machine": f"{platform.machine()} {platform.processor() or ''}".strip() + f", {os.cpu_count()} cores, "
                    f"Python {platform.python_version()}",
-        "settings": {"n_simulations": config.n_simulations, "max_depth": config.max_depth, "duration": config.duration},
+        "settings": {"simulations": config.simulations, "depth": config.depth, "duration": config.duration},
         "seconds_per_stimulus_mean": total / len(rows),
         "seconds_per_stimulus_max": max(r["seconds"] for r in rows),
         "agent_decisions_per_second": sum(r["decisions"] for r in rows) / total,

@@ -21,11 +21,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from physics import DEFAULT_PARAMS, default_scene, rollout
-from physics.render import render_frames, write_video
-
 from results_io import save_result
+
+from flatland_ppl.physics import DEFAULT_PARAMS, default_scene, rollout
+from flatland_ppl.physics.render import render_frames, write_video
 
 
 def parse_args(args: list[str] | None) -> argparse.Namespace:

@@ -23,12 +23,13 @@ import time
 
 import jax
 import numpy as np
-
-from flatland_ppl.generate import demo_stimulus
-from flatland_ppl.model_file import load_model_file
-from flatland_ppl.online import complete_tables, offline_summary, run_online, stimulus_frames
-
 from results_io import save_result
+
+from flatland_ppl.agents.generator import demo_stimulus
+from flatland_ppl.gspi.model_file import load_model_file
+from flatland_ppl.gspi.online import SMCSettings, complete_tables, offline_exact, run_online, stimulus_frames
+from flatland_ppl.results.summary import summarise
+from flatland_ppl.settings import Execution, SearchBudget
 
 
 def paced(stim):
@@ -43,12 +44,15 @@ def paced(stim):
 
 def one(stim, mf, *, simulations, depth, workers, particles, margin, video_speed=False):
     frames = paced(stim) if video_speed else stimulus_frames(stim)
-    r = run_online(stim.scene, stim.params, frames, model=mf, rng_key=jax.random.PRNGKey(0), n_particles=particles,
-                   simulations=simulations, depth=depth, workers=workers, prune_margin=margin)
+    execution = Execution(workers=workers, progress=False)
+    r = run_online(stim.scene, stim.params, frames, mf, rng_key=jax.random.PRNGKey(0),
+                   budget=SearchBudget(simulations=simulations, depth=depth), execution=execution,
+                   settings=SMCSettings(particles=particles, prune_margin=margin))
     started = time.perf_counter()
-    completed = complete_tables(r, workers=workers)
+    completed = complete_tables(r, execution)
     completion = time.perf_counter() - started
-    offline, exact_ev = offline_summary(completed, mf)
+    exact, exact_ev = offline_exact(completed, execution)
+    offline, online = summarise(exact), summarise(r)
     steps = len(r.step_seconds)
     steady = r.wall_seconds - r.step_seconds[0]  # after the first step: workers started, filter compiled
     return {
@@ -67,10 +71,10 @@ def one(stim, mf, *, simulations, depth, workers, particles, margin, video_speed
         "planner_cpu_seconds_per_step": float(r.tables.seconds[:, 1].mean()),
         "physics_cpu_seconds_per_step": float(r.tables.seconds[:, 0].mean()),
         "completion_seconds": completion,
-        "max_abs_timeline_error": float(np.abs(r.summary.timeline_probs - offline.timeline_probs).max()),
-        "final_log_evidence_smc": float(r.run.log_evidence[-1]), "final_log_evidence_exact": float(exact_ev[-1]),
-        "resampling_steps": int(np.asarray(r.run.resampled).sum()),
-        "final_map_goals": r.summary.map_hypothesis["goal_labels"],
+        "max_abs_timeline_error": float(np.abs(online.timeline_probs - offline.timeline_probs).max()),
+        "final_log_evidence_smc": float(r.smc.log_evidence[-1]), "final_log_evidence_exact": float(exact_ev[-1]),
+        "resampling_steps": int(np.asarray(r.smc.resampled).sum()),
+        "final_map_goals": online.map_hypothesis["goal_labels"],
     }
 
 
@@ -94,6 +98,7 @@ def main(args):
 
 
 if __name__ == "__main__":
+    jax.config.update("jax_enable_x64", True)  # this script is an entry point: it chooses JAX's precision
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--particles", type=int, default=1000)

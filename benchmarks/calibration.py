@@ -1,8 +1,8 @@
 """Simulation-based calibration of GSPI (issue #6 item 5): are its posteriors calibrated on its own prior?
 
 For each index: a stimulus simulated from the model file's prior with the observer's planner
-(``flatland_ppl.calibration.simulate_from_prior``, seed ``--seed``, never used elsewhere), GSPI on it
-(``run_gspi``, one process each), and the randomised PIT of the truth under the posterior of every site,
+(``flatland_ppl.evaluation.calibration.simulate_from_prior``, seed ``--seed``, never used elsewhere), GSPI on it
+(``run_exact``, one process each), and the randomised PIT of the truth under the posterior of every site,
 goal label, the relationship and the strength comparison, written to ``RESULTS_DIR/stim_XXXXX.json``
 (PITs, posterior probabilities, truth, seconds) as each finishes; a rerun skips the finished ones. Then the
 uniformity tests (KS, chi-square on 10 bins, ArviZ pot_c) go to ``benchmarks/results/calibration.json`` and
@@ -20,10 +20,18 @@ from pathlib import Path
 import numpy as np
 from results_io import save_result
 
-from flatland_ppl.calibration import pit_values, plot_ecdf_pit, simulate_from_prior, streams, uniformity_tests
-from flatland_ppl.infer import run_gspi
-from flatland_ppl.model_file import DEFAULT_MODEL, load_model_file
+from flatland_ppl.evaluation.calibration import (
+    pit_values,
+    plot_ecdf_pit,
+    simulate_from_prior,
+    streams,
+    uniformity_tests,
+)
+from flatland_ppl.gspi.model_file import DEFAULT_MODEL, load_model_file
+from flatland_ppl.gspi.run import run_exact
 from flatland_ppl.parallel import imap_progress
+from flatland_ppl.results.summary import summarise
+from flatland_ppl.settings import Execution, SearchBudget
 
 HERE = Path(__file__).parent
 ROOT = HERE.parent
@@ -47,9 +55,11 @@ def run_one(job) -> tuple[int, float]:
                                simulations=settings["simulations"], depth=settings["depth"])
     simulated = time.perf_counter()
     rngs = streams(settings["seed"], index)
-    summary, result, _ = run_gspi(stim, model=mf, beta=settings["beta"], stride=settings["stride"],
-                                  simulations=settings["simulations"], depth=settings["depth"], workers=1,
-                                  seed=rngs["inference"], progress=False)
+    run = run_exact(stim, mf, observer={"beta": settings["beta"]},
+                    budget=SearchBudget(simulations=settings["simulations"], depth=settings["depth"],
+                                        stride=settings["stride"], seed=rngs["inference"]),
+                    execution=Execution(workers=1, progress=False))
+    summary, result = summarise(run), run.enumeration
     inferred = time.perf_counter()
     ranked = pit_values(result, summary, stim.ground_truth, rngs["pit"], with_probs=True)
     payload = {"index": index, "pit": {k: v["pit"] for k, v in ranked.items()},

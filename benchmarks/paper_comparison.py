@@ -24,9 +24,10 @@ from pathlib import Path
 
 from results_io import save_result
 
-from flatland_ppl.cues import train_cue_models
-from flatland_ppl.evaluate import evaluate
-from flatland_ppl.generate import GeneratorConfig, generate
+from flatland_ppl.agents.generator import GeneratorConfig, generate
+from flatland_ppl.evaluation.cues import train_cue_models
+from flatland_ppl.evaluation.evaluate import evaluate
+from flatland_ppl.settings import Execution, SearchBudget
 
 HERE = Path(__file__).parent
 ROOT = HERE.parent
@@ -41,8 +42,8 @@ def main(args):
     if not (cues / "cues.json").exists():
         train_cue_models(train, cues, seed=0)
     out = work / "evaluation"
-    common = dict(simulations=args.simulations, depth=args.depth, workers=args.workers,
-                  cache_dir=work / "accuracy" / "cache")
+    common = dict(budget=SearchBudget(simulations=args.simulations, depth=args.depth),
+                  execution=Execution(workers=args.workers, cache_dir=work / "accuracy" / "cache"))
     evaluate(test, cues, out, **common)
     humans = ROOT / "examples" / "data" / "synthetic_humans.csv"
     subprocess.run([sys.executable, str(ROOT / "examples" / "synthetic_humans.py"), "--gspi", str(out / "gspi"),

@@ -20,18 +20,22 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+from results_io import save_result
 from tqdm import tqdm
 
-from flatland_ppl.generate import GeneratorConfig, generate
-from flatland_ppl.gspi import step_log_likelihoods
+from flatland_ppl.agents.generator import GeneratorConfig, generate
+from flatland_ppl.gspi.contraction import step_log_likelihoods
+from flatland_ppl.gspi.labels import label_probs
+from flatland_ppl.gspi.model_file import load_model_file
+from flatland_ppl.gspi.online import AGENT_BLOCKS, GIBBS_BLOCKS, masked_step_log_likelihood, needed_entries, prune
+from flatland_ppl.gspi.prepare import prepare
+from flatland_ppl.gspi.run import prior_grid
+from flatland_ppl.gspi.tables import TableSettings, compute_tables, objective_indices, objective_lists
 from flatland_ppl.inference import smc
-from flatland_ppl.likelihood import TableSettings, _objective_indices, compute_tables, objective_lists
-from flatland_ppl.model_file import load_model_file
-from flatland_ppl.online import AGENT_BLOCKS, GIBBS_BLOCKS, masked_step_log_likelihood, needed_entries, prior_grid, prune
-from flatland_ppl.posterior import label_probs
-from physics.stimulus import load_stimulus
+from flatland_ppl.physics.stimulus import load_stimulus
+from flatland_ppl.settings import Execution
 
-from results_io import save_result
+jax.config.update("jax_enable_x64", True)  # this script is an entry point: it chooses JAX's precision
 
 WORK = Path(__file__).parent / "work" / "accuracy"
 MARGINS = (10.0, 20.0, 30.0, 50.0)
@@ -49,7 +53,8 @@ def replay(log_prior, step_ll, margin, index, mf, n_objectives):
     target = log_prior.copy()
     posts, fractions, masked = [], [], []
     for ll in step_ll:
-        fractions.append(needed_entries(alive, *index, mf.alphas, mf.own_weight_when_social, n_objectives).fraction())
+        fractions.append(needed_entries(alive, *index, mf.alphas, mf.observer.own_weight_when_social,
+                                        n_objectives).fraction())
         m = np.asarray(masked_step_log_likelihood(jnp.asarray(ll), jnp.asarray(alive)))
         masked.append(m)
         target = target + m
@@ -82,11 +87,12 @@ def main(args):
     paths = sorted((WORK / "stimuli").glob("stim_*.npz"))[:args.n]
     for k, path in enumerate(tqdm(paths, desc="stimuli")):
         stim = load_stimulus(path)
-        tables = compute_tables(stim, settings, workers=args.workers, cache_dir=WORK / "cache", progress=False)
+        tables = compute_tables(stim, settings, Execution(workers=args.workers, cache_dir=WORK / "cache",
+                                                          progress=False))
         step_ll = np.asarray(step_log_likelihoods({f: jnp.asarray(v) for f, v in tables._asdict().items()},
-                                                  mf.alphas, **dict(mf.policy, beta=20.0)))
-        log_prior = prior_grid(mf, stim.scene)
-        index = _objective_indices(stim.scene, objective_lists(stim.scene))
+                                                  mf.alphas, mf.observer))
+        log_prior = prior_grid(prepare(stim.scene, mf))
+        index = objective_indices(stim.scene, objective_lists(stim.scene))
         n_objectives = max(len(o) for o in objective_lists(stim.scene))
         exact_posts = np.array([normalise(g) for g in log_prior[None] + np.cumsum(step_ll, axis=0)])
         exact_timeline = timeline(exact_posts, mf.alphas)

@@ -40,7 +40,7 @@ def section_planner(r):
             f"| agent planner decisions per second | {fmt(r['agent_decisions_per_second'], 1)} |",
             f"| share of time in physics (restore + decision step + snapshot) | {fmt(r['physics_fraction'])} |",
             f"| share in search overhead (tree, potentials, A*) | {fmt(1 - r['physics_fraction'])} |",
-            f"| MCTS settings | {r['settings']['n_simulations']} simulations, depth {r['settings']['max_depth']} |", ""]
+            f"| MCTS settings | {r['settings']['simulations']} simulations, depth {r['settings']['depth']} |", ""]
 
 
 def section_behaviour(r):

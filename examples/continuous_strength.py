@@ -10,21 +10,22 @@ diagnostics (ESS, Pareto k).
 
 import argparse
 
-from flatland_ppl.continuous import run_continuous
-from flatland_ppl.generate import GeneratorConfig, generate_one
-from flatland_ppl.model_file import ROOT_MODELS
+import flatland_ppl as fl
+from flatland_ppl.gspi.model_file import ROOT_MODELS
 
 
 def main(args):
-    stim = generate_one(args.index, args.seed, GeneratorConfig(duration=args.duration, n_simulations=args.simulations))
+    stim = fl.generate_one(args.index, args.seed, fl.GeneratorConfig(duration=args.duration,
+                                                                     simulations=args.simulations))
     truth = stim.ground_truth["strengths"]
     names = [stim.scene.entities[a].name for a in stim.scene.agent_indices]
     print("true strengths:", ", ".join(f"{n} {f:g}" for n, f in zip(names, truth)))
-    common = dict(n_particles=args.particles, lattice_levels=args.lattice_levels, simulations=args.simulations,
-                  depth=args.depth, workers=args.workers, seed=args.seed, progress=False, cache_dir=args.cache)
+    common = dict(particles=args.particles, lattice_levels=args.lattice_levels,
+                  budget=fl.SearchBudget(simulations=args.simulations, depth=args.depth, seed=args.seed),
+                  execution=fl.Execution(workers=args.workers, cache_dir=args.cache, progress=False))
     for method in ("is", "smc"):
-        summary, particles, _ = run_continuous(stim, ROOT_MODELS / "gspi_continuous.py", method=method,
-                                               proposal="adaptive", **common)
+        run = fl.run_continuous(stim, ROOT_MODELS / "gspi_continuous.py", method=method, proposal="adaptive", **common)
+        summary = fl.summarise_continuous(run)
         est = ", ".join(f"{n} {m:.1f} ± {s:.1f}" for n, m, s in zip(names, summary.strength_mean, summary.strength_sd))
         print(f"{summary.method:14s} {est}   ESS {summary.ess:.0f}/{summary.n_particles}, Pareto k "
               f"{summary.pareto_k:.2f}, log evidence {summary.log_evidence:.2f}")

@@ -10,10 +10,9 @@ all a researcher needs to do to try a prior (``flatland infer STIMULUS --model m
 import argparse
 from pathlib import Path
 
-from flatland_ppl.generate import demo_stimulus
-from flatland_ppl.infer import run_gspi
-from flatland_ppl.model_file import DEFAULT_MODEL
-from flatland_ppl.posterior import RELATIONS
+import flatland_ppl as fl
+from flatland_ppl.gspi.model_file import DEFAULT_MODEL
+from flatland_ppl.vocabulary import RELATIONS
 
 RARE_HINDERING = '''
 ALPHA_PRIOR = jnp.array([0.05, 0.75, 0.20])  # P(hinder), P(neutral), P(help)
@@ -35,11 +34,12 @@ def main(args):
     source = DEFAULT_MODEL.read_text()
     custom = out / "rare_hindering.py"
     custom.write_text(source[:source.index("def model(")] + RARE_HINDERING.lstrip())
-    stim = demo_stimulus(duration=args.duration, n_simulations=args.simulations)
+    stim = fl.demo_stimulus(duration=args.duration, simulations=args.simulations)
+    budget = fl.SearchBudget(simulations=args.simulations, depth=args.depth)
+    execution = fl.Execution(workers=args.workers, cache_dir=out / "cache", progress=False)
     print("truth:", ", ".join(stim.ground_truth["outcomes"]["goal_labels"]), "|", stim.ground_truth["relationship"])
     for model in (DEFAULT_MODEL, custom):
-        summary, _, _ = run_gspi(stim, model=model, simulations=args.simulations, depth=args.depth,
-                                 workers=args.workers, cache_dir=out / "cache", progress=False)
+        summary = fl.summarise(fl.run_exact(stim, model, budget=budget, execution=execution))
         rel = ", ".join(f"{r} {p:.2f}" for r, p in zip(RELATIONS, summary.relationship_probs))
         hinder = summary.goal_label_probs[:, -1]
         print(f"{model.name:20s} relationship: {rel}; P(hinder): "

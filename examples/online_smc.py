@@ -1,6 +1,6 @@
 """Online GSPI: watch a stimulus arrive frame by frame and print what the model believes as it goes.
 
-A writer thread plays a generated stimulus into a stream file (``physics.stream``, one JSON line per frame)
+A writer thread plays a generated stimulus into a stream file (``flatland_ppl.physics.stream``, one JSON line per frame)
 at video speed; the SMC follows that file while it is being written and, after every simulated second,
 prints each agent's most probable goal and the relationship. At the end it prints the exact answer computed
 from the same likelihood tables, for comparison.
@@ -16,15 +16,15 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from flatland_ppl.generate import GeneratorConfig, generate_one
-from flatland_ppl.model_file import load_model_file
-from flatland_ppl.online import offline_summary, run_online
-from flatland_ppl.posterior import GENERIC_LABELS, RELATIONS
-from physics.stream import read_stream, write_stream
+import flatland_ppl as fl
+from flatland_ppl.gspi.online import offline_exact
+from flatland_ppl.physics.stream import read_stream, write_stream
+from flatland_ppl.vocabulary import GENERIC_LABELS, RELATIONS
 
 
 def main(args):
-    stim = generate_one(args.index, args.seed, GeneratorConfig(duration=args.duration, n_simulations=args.simulations))
+    stim = fl.generate_one(args.index, args.seed, fl.GeneratorConfig(duration=args.duration,
+                                                                     simulations=args.simulations))
     print("truth:", ", ".join(stim.ground_truth["outcomes"]["goal_labels"]), "|", stim.ground_truth["relationship"])
     names = [stim.scene.entities[a].name for a in stim.scene.agent_indices]
     path = Path(tempfile.mkdtemp()) / "live.jsonl"
@@ -39,13 +39,13 @@ def main(args):
                     for n, p in zip(names, probs) for lab in [GENERIC_LABELS]]
             print(f"t = {seconds:4.1f} s  ESS {float(info.ess):6.0f}  " + "; ".join(best))
 
-    mf = load_model_file(args.model)
-    result = run_online(header.scene, header.params, frames, model=mf, rng_key=jax.random.PRNGKey(args.seed),
-                        n_particles=args.particles, simulations=args.simulations, depth=args.depth,
-                        workers=args.workers, on_step=on_step)
+    result = fl.run_online(header.scene, header.params, frames, fl.load_model_file(args.model),
+                           rng_key=jax.random.PRNGKey(args.seed), settings=fl.SMCSettings(particles=args.particles),
+                           budget=fl.SearchBudget(simulations=args.simulations, depth=args.depth),
+                           execution=fl.Execution(workers=args.workers, progress=False), on_step=on_step)
     writer.join()
-    online = result.summary
-    offline, _ = offline_summary(result, mf)
+    online = fl.summarise(result)
+    offline = fl.summarise(offline_exact(result)[0])
     for k, name in enumerate(names):
         print(f"{name}: online '{online.goal_labels[k][int(np.argmax(online.goal_label_probs[k]))]}', exact "
               f"'{offline.goal_labels[k][int(np.argmax(offline.goal_label_probs[k]))]}'")

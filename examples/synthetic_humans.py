@@ -1,7 +1,7 @@
 """Make a SYNTHETIC human-response file from GSPI judgements, with the project's simulated observers.
 
 The simulated observers are not people: each one answers every stimulus by sampling from a GSPI judgement
-made noisier (tempered by --temperature, mixed with uniform at rate --lapse; ``flatland_ppl.humans``). The
+made noisier (tempered by --temperature, mixed with uniform at rate --lapse; ``flatland_ppl.evaluation.humans``). The
 file exercises ``flatland evaluate --humans`` end to end; correlations with it test the pipeline, not the
 theory, and GSPI is of course favoured. The shipped ``examples/data/synthetic_humans.csv`` is made by
 
@@ -15,8 +15,8 @@ import argparse
 import json
 from pathlib import Path
 
-from flatland_ppl.humans import load_human_csv, simulate_observers, write_human_csv
-from flatland_ppl.targets import Judgement
+from flatland_ppl.evaluation.humans import load_human_csv, simulate_observers, write_human_csv
+from flatland_ppl.evaluation.targets import Judgement
 
 
 def main(args):

@@ -2,7 +2,7 @@
 
 Run it with ``flatland infer STIMULUS --model models/gspi_continuous.py --method is`` (importance sampling;
 ``--method smc`` for sequential Monte Carlo). Goals and relationships stay categorical and are enumerated
-exactly for every sampled pair of strengths (Rao–Blackwellised); see ``flatland_ppl.continuous``.
+exactly for every sampled pair of strengths (Rao–Blackwellised); see ``flatland_ppl.gspi.continuous``.
 
 The contract with ``flatland infer`` (as in models/gspi.py, except for strengths):
 - ``STRENGTH_RANGE = (lo, hi)``: the forces strengths can take (instead of a ``STRENGTHS`` grid). The

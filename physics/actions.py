@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from flatland_ppl.errors import SettingsError
+
 
 class Action(enum.IntEnum):
     """Agent actions. Directions are compass points with y pointing up (north)."""
@@ -41,8 +43,8 @@ def parse_action(name: str | int) -> Action:
     if isinstance(name, (int, np.integer)):
         if 0 <= int(name) < N_ACTIONS:
             return Action(int(name))
-        raise ValueError(f"action index {name} is outside 0..{N_ACTIONS - 1}")
+        raise SettingsError(f"action index {name} is outside 0..{N_ACTIONS - 1}")
     key = str(name).strip().lower()
     if key in ACTION_NAMES:
         return Action(ACTION_NAMES.index(key))
-    raise ValueError(f"unknown action {name!r}; expected one of {', '.join(ACTION_NAMES)}")
+    raise SettingsError(f"unknown action {name!r}; expected one of {', '.join(ACTION_NAMES)}")

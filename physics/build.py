@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Sequence
 
+from flatland_ppl.errors import SettingsError
+
 from .layouts import corner_landmarks, layout_walls
 from .params import DEFAULT_PARAMS
 from .scene import EntitySpec, SceneSpec, validate_scene
@@ -24,7 +26,7 @@ def make_scene(
 ) -> SceneSpec:
     """A validated scene in the standard room; ``entities`` gives (name, kind, colour) per entity."""
     if not (len(positions) == len(radii) == len(entities)):
-        raise ValueError(f"need one position and radius per entity: {len(entities)} entities, "
+        raise SettingsError(f"need one position and radius per entity: {len(entities)} entities, "
                          f"{len(positions)} positions, {len(radii)} radii")
     ents = tuple(
         EntitySpec(name=n, kind=k, radius=float(r), colour=c, position=(float(p[0]), float(p[1])), density=density)

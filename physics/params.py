@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 
+from flatland_ppl.errors import SettingsError
+
 
 @dataclass(frozen=True)
 class PhysicsParams:
@@ -38,7 +40,7 @@ class PhysicsParams:
         }
         for name, ok in checks.items():
             if not ok:
-                raise ValueError(f"physics parameter {name!r} has an invalid value {getattr(self, name)!r}")
+                raise SettingsError(f"physics parameter {name!r} has an invalid value {getattr(self, name)!r}")
 
     @property
     def fps(self) -> float:
@@ -58,10 +60,10 @@ class PhysicsParams:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise ValueError(f"physics: unknown parameter(s) {', '.join(unknown)}")
+            raise SettingsError(f"physics: unknown parameter(s) {', '.join(unknown)}")
         missing = sorted(known - set(data))
         if missing:
-            raise ValueError(f"physics: missing parameter(s) {', '.join(missing)}")
+            raise SettingsError(f"physics: missing parameter(s) {', '.join(missing)}")
         return cls(**data)
 
 

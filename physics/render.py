@@ -41,6 +41,8 @@ from typing import NamedTuple, Sequence
 import numpy as np
 from PIL import Image, ImageColor, ImageDraw, ImageFont
 
+from flatland_ppl.errors import SettingsError
+
 from .scene import SceneSpec
 from .world import Frames
 
@@ -99,7 +101,7 @@ class Layout(NamedTuple):
 def frame_layout(scene: SceneSpec, size: int = 480, *, time_bar: bool = True) -> Layout:
     """The image size and room placement used by :func:`render_frames` for ``scene``."""
     if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 32:
-        raise ValueError(f"size must be an integer >= 32 pixels, got {size!r}")
+        raise SettingsError(f"size must be an integer >= 32 pixels, got {size!r}")
     pad = 1.5 * scene.wall_radius
     span_w, span_h = scene.width + 2 * pad, scene.height + 2 * pad
     long_side = int(size) - int(size) % 2
@@ -134,9 +136,9 @@ def frame_time(frame: int, fps: float) -> float:
 def default_keyframe_indices(n_frames: int, count: int = 4) -> list[int]:
     """``count`` evenly spaced frame indices from the first to the last frame (fewer if the clip is short)."""
     if n_frames < 1:
-        raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+        raise SettingsError(f"n_frames must be >= 1, got {n_frames}")
     if count < 1:
-        raise ValueError(f"count must be >= 1, got {count}")
+        raise SettingsError(f"count must be >= 1, got {count}")
     if count == 1:
         return [n_frames - 1]
     idx = np.round(np.linspace(0, n_frames - 1, min(count, n_frames))).astype(int)
@@ -149,16 +151,16 @@ def _check_frames(scene: SceneSpec, frames: Frames) -> int:
     n, m = len(scene.entities), len(scene.agent_indices)
     pos = np.asarray(frames.positions)
     if pos.ndim != 3 or pos.shape[1:] != (n, 2) or pos.shape[0] < 1:
-        raise ValueError(f"frames.positions must have shape (F >= 1, {n}, 2) for this scene, got {pos.shape}")
+        raise SettingsError(f"frames.positions must have shape (F >= 1, {n}, 2) for this scene, got {pos.shape}")
     n_frames = pos.shape[0]
     ang = np.asarray(frames.angles)
     if ang.shape != (n_frames, n):
-        raise ValueError(f"frames.angles must have shape ({n_frames}, {n}), got {ang.shape}")
+        raise SettingsError(f"frames.angles must have shape ({n_frames}, {n}), got {ang.shape}")
     att = np.asarray(frames.attached)
     if att.shape != (n_frames, m):
-        raise ValueError(f"frames.attached must have shape ({n_frames}, {m}), got {att.shape}")
+        raise SettingsError(f"frames.attached must have shape ({n_frames}, {m}), got {att.shape}")
     if not np.all(np.isfinite(pos)):
-        raise ValueError("frames.positions contains non-finite values")
+        raise SettingsError("frames.positions contains non-finite values")
     return n_frames
 
 
@@ -168,29 +170,29 @@ def _check_indices(frame_indices, n_frames: int) -> list[int]:
     out = []
     for i in frame_indices:
         if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
-            raise ValueError(f"frame index {i!r} is not an integer")
+            raise SettingsError(f"frame index {i!r} is not an integer")
         if not 0 <= int(i) < n_frames:
-            raise ValueError(f"frame index {int(i)} is out of range; valid indices are 0..{n_frames - 1}")
+            raise SettingsError(f"frame index {int(i)} is out of range; valid indices are 0..{n_frames - 1}")
         out.append(int(i))
     if not out:
-        raise ValueError("frame_indices is empty; give at least one frame index")
+        raise SettingsError("frame_indices is empty; give at least one frame index")
     return out
 
 
 def _check_fps(fps: float) -> float:
     if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)) \
             or not math.isfinite(fps) or fps <= 0:
-        raise ValueError(f"fps must be a positive finite number, got {fps!r}")
+        raise SettingsError(f"fps must be a positive finite number, got {fps!r}")
     return float(fps)
 
 
 def _check_images(images) -> np.ndarray:
     if not isinstance(images, np.ndarray):
-        raise ValueError(f"images must be a numpy array, got {type(images).__name__}")
+        raise SettingsError(f"images must be a numpy array, got {type(images).__name__}")
     if images.dtype != np.uint8:
-        raise ValueError(f"images must have dtype uint8, got {images.dtype}")
+        raise SettingsError(f"images must have dtype uint8, got {images.dtype}")
     if images.ndim != 4 or images.shape[-1] != 3 or min(images.shape[:3]) < 1:
-        raise ValueError(f"images must have shape (F >= 1, H, W, 3), got {images.shape}")
+        raise SettingsError(f"images must have shape (F >= 1, H, W, 3), got {images.shape}")
     return images
 
 
@@ -393,9 +395,9 @@ def render_frames(scene: SceneSpec, frames: Frames, *, fps: float, size: int = 4
     n_frames = _check_frames(scene, frames)
     indices = _check_indices(frame_indices, n_frames)
     if not (math.isfinite(trails) and trails >= 0):
-        raise ValueError(f"trails must be a non-negative number of seconds, got {trails!r}")
+        raise SettingsError(f"trails must be a non-negative number of seconds, got {trails!r}")
     if supersample not in (1, 2, 3, 4):
-        raise ValueError(f"supersample must be 1, 2, 3 or 4, got {supersample!r}")
+        raise SettingsError(f"supersample must be 1, 2, 3 or 4, got {supersample!r}")
     painter = _Painter(scene, size, time_bar=time_bar, labels=labels, supersample=supersample)
     px = painter.to_px(np.asarray(frames.positions, dtype=float)).tolist()
     angles = np.asarray(frames.angles, dtype=float)
@@ -486,13 +488,13 @@ def write_video(path: str | os.PathLike, images: np.ndarray, *, fps: float) -> N
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".mp4", ".gif"):
-        raise ValueError(f"unsupported video format '{path.suffix}'; use .mp4 or .gif")
+        raise SettingsError(f"unsupported video format '{path.suffix}'; use .mp4 or .gif")
     fps = _check_fps(fps)
     images = _check_images(images)
     if suffix == ".mp4":
         h, w = images.shape[1:3]
         if h % 2 or w % 2:
-            raise ValueError(f"H.264 needs an even width and height, got {w}x{h}")
+            raise SettingsError(f"H.264 needs an even width and height, got {w}x{h}")
         _atomic(path, lambda tmp: _write_mp4(tmp, np.ascontiguousarray(images), fps))
     else:
         _atomic(path, lambda tmp: _write_gif(tmp, images, fps))
@@ -505,13 +507,13 @@ def save_keyframes(path: str | os.PathLike, scene: SceneSpec, frames: Frames, *,
     each captioned with its time ("t = 2.0 s"). Written atomically like :func:`write_video`."""
     path = Path(path)
     if path.suffix.lower() != ".png":
-        raise ValueError(f"unsupported key-frame format '{path.suffix}'; use .png")
+        raise SettingsError(f"unsupported key-frame format '{path.suffix}'; use .png")
     n_frames = _check_frames(scene, frames)
     indices = _check_indices(frame_indices, n_frames)
     if columns is None:
         columns = min(len(indices), 4)
     if isinstance(columns, bool) or not isinstance(columns, (int, np.integer)) or columns < 1:
-        raise ValueError(f"columns must be a positive integer, got {columns!r}")
+        raise SettingsError(f"columns must be a positive integer, got {columns!r}")
     columns = min(int(columns), len(indices))
     tiles = render_frames(scene, frames, fps=fps, size=size, trails=trails, time_bar=False,
                           frame_indices=indices, labels=labels)

@@ -12,11 +12,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from flatland_ppl.errors import SceneError
+
 ENTITY_KINDS = ("agent", "object")
-
-
-class SceneError(ValueError):
-    """A scene or stimulus field is missing, malformed or physically impossible."""
 
 
 @dataclass(frozen=True)

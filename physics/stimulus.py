@@ -61,6 +61,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flatland_ppl.errors import SettingsError, StimulusError
+
 from .actions import N_ACTIONS
 from .files import atomic_open
 from .params import PhysicsParams
@@ -84,10 +86,6 @@ GROUND_TRUTH_OPTIONAL = ("relationship", "generator", "outcomes")
 GOAL_KEYS = ("type", "entity", "target", "landmark")
 
 _READ_ERRORS = (zipfile.BadZipFile, EOFError, OSError, ValueError, zlib.error, KeyError)
-
-
-class StimulusError(SceneError):
-    """A stimulus (in memory or in a file) is missing, malformed or physically impossible."""
 
 
 @dataclass(frozen=True)
@@ -147,7 +145,7 @@ class Stimulus:
     def decision_state(self, d: int) -> WorldState:
         """The world state at the start of decision ``d`` (0..n_decisions; n_decisions is the final state)."""
         if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or not 0 <= int(d) <= self.n_decisions:
-            raise ValueError(f"decision index {d!r} is outside 0..{self.n_decisions}")
+            raise SettingsError(f"decision index {d!r} is outside 0..{self.n_decisions}")
         d = int(d)
         if d == 0:
             return reset(self.scene, self.params)

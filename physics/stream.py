@@ -20,16 +20,15 @@ from typing import Iterator, NamedTuple
 
 import numpy as np
 
+from flatland_ppl.errors import StreamError
+
 from .params import PhysicsParams
-from .scene import SceneError, SceneSpec, scene_from_dict, scene_to_dict
-from .world import Frames, WorldState, _frozen_state
+from .scene import SceneSpec, scene_from_dict, scene_to_dict
+from .world import Frames, WorldState, frozen_state
 
 FORMAT = "flatland-stream/1"
 FIELDS = Frames._fields
 
-
-class StreamError(SceneError):
-    """A stream file that cannot be read: one line naming the file, the line and what is wrong."""
 
 
 class StreamHeader(NamedTuple):
@@ -148,7 +147,7 @@ def read_stream(path: str | os.PathLike, *, follow: bool = True, poll: float = 0
                     raise StreamError(f"{path}:{number}: frame {expected}: {name!r} must be finite with shape {shape}")
                 arrays[name] = arr
             expected += 1
-            yield _frozen_state(*(arrays[name] for name in FIELDS))
+            yield frozen_state(*(arrays[name] for name in FIELDS))
 
     return StreamHeader(scene, params), frames()
 

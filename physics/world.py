@@ -29,6 +29,8 @@ import numpy as np
 import pymunk
 from pymunk._chipmunk import lib as _cp
 
+from flatland_ppl.errors import SettingsError
+
 from .actions import DIRECTIONS, N_ACTIONS, Action
 from .params import DEFAULT_PARAMS, PhysicsParams
 from .scene import SceneSpec, validate_scene
@@ -58,14 +60,14 @@ class Frames(NamedTuple):
 
     def state(self, frame: int) -> WorldState:
         """The world state recorded at ``frame``."""
-        return _frozen_state(*(np.array(field[frame]) for field in self))
+        return frozen_state(*(np.array(field[frame]) for field in self))
 
     @staticmethod
     def concatenate(parts: Sequence["Frames"]) -> "Frames":
         return Frames(*(np.concatenate([p[k] for p in parts]) for k in range(len(Frames._fields))))
 
 
-def _frozen_state(positions, velocities, angles, angular_velocities, attached) -> WorldState:
+def frozen_state(positions, velocities, angles, angular_velocities, attached) -> WorldState:
     out = WorldState(
         np.asarray(positions, dtype=np.float64),
         np.asarray(velocities, dtype=np.float64),
@@ -137,7 +139,7 @@ class Simulator:
 
     def snapshot(self) -> WorldState:
         """The current state (valid at a decision boundary, i.e. between calls to ``advance``)."""
-        return _frozen_state(*self._read())
+        return frozen_state(*self._read())
 
     def positions(self) -> np.ndarray:
         """Entity positions, shape (n, 2); cheaper than a full snapshot."""
@@ -216,7 +218,7 @@ class Simulator:
         params = self.params
         m = len(self.agent_indices)
         if len(actions) != m or len(strengths) != m:
-            raise ValueError(f"expected {m} actions and {m} strengths, got {len(actions)} and {len(strengths)}")
+            raise SettingsError(f"expected {m} actions and {m} strengths, got {len(actions)} and {len(strengths)}")
         if not self._fresh:
             self._boundary()
         self._fresh = False
@@ -225,7 +227,7 @@ class Simulator:
         for k, (a, f) in enumerate(zip(actions, strengths)):
             a = int(a)
             if not 0 <= a < N_ACTIONS:
-                raise ValueError(f"action {a} of agent {k} is outside 0..{N_ACTIONS - 1}")
+                raise SettingsError(f"action {a} of agent {k} is outside 0..{N_ACTIONS - 1}")
             if a < 8:
                 forces.append((float(f * DIRECTIONS[a, 0]), float(f * DIRECTIONS[a, 1])))
                 continue
@@ -302,7 +304,7 @@ def reset(scene: SceneSpec, params: PhysicsParams = DEFAULT_PARAMS) -> WorldStat
     """The initial state of ``scene``: its entities' positions and velocities, no rotation, nothing held."""
     validate_scene(scene)
     n = len(scene.entities)
-    return _frozen_state(
+    return frozen_state(
         [e.position for e in scene.entities],
         [e.velocity for e in scene.entities],
         np.zeros(n),

@@ -4,7 +4,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
@@ -36,7 +35,7 @@ def test_custom_prior(tmp_path):
 def test_synthetic_humans(tmp_path):
     import json
 
-    from flatland_ppl.humans import load_human_csv
+    from flatland_ppl.evaluation.humans import load_human_csv
 
     gspi = tmp_path / "gspi"
     gspi.mkdir()
@@ -50,7 +49,7 @@ def test_synthetic_humans(tmp_path):
 
 
 def test_shipped_synthetic_file_is_valid_and_labelled():
-    from flatland_ppl.humans import inter_subject_correlations, load_human_csv
+    from flatland_ppl.evaluation.humans import inter_subject_correlations, load_human_csv
 
     responses = load_human_csv(EXAMPLES / "data" / "synthetic_humans.csv")
     assert responses.synthetic and len(responses.subjects) >= 10 and len(responses.stimuli) >= 30

@@ -25,8 +25,9 @@ from numpyro import handlers
 from numpyro.infer.util import log_density
 
 
-class ModelError(ValueError):
-    """A model file's model cannot be enumerated (a site that is continuous, unmarked, ...)."""
+class EnumerationError(ValueError):
+    """A model cannot be enumerated (a site that is continuous, unmarked, ...); the GSPI wing reports it as a
+    ``flatland_ppl.errors.ModelError`` naming the model file."""
 
 
 class EnumerationResult(NamedTuple):
@@ -66,20 +67,20 @@ def _latent_sites(model, args, kwargs, given=frozenset()) -> list[tuple[str, np.
             continue
         fn = site["fn"]
         if not getattr(fn, "has_enumerate_support", False):
-            raise ModelError(f"latent site {name!r} ({type(fn).__name__}) is not discrete: exact enumeration "
+            raise EnumerationError(f"latent site {name!r} ({type(fn).__name__}) is not discrete: exact enumeration "
                              "needs a discrete distribution (use --method is/smc for continuous sites)")
         if site["infer"].get("enumerate") != "parallel":
-            raise ModelError(f"latent site {name!r} is not marked for enumeration: add "
+            raise EnumerationError(f"latent site {name!r} is not marked for enumeration: add "
                              "infer={'enumerate': 'parallel'} to its numpyro.sample")
         if fn.batch_shape != ():
-            raise ModelError(f"latent site {name!r} has batch shape {fn.batch_shape}; use one scalar site each")
+            raise EnumerationError(f"latent site {name!r} has batch shape {fn.batch_shape}; use one scalar site each")
         support = np.asarray(fn.enumerate_support(expand=False)).reshape(-1)
         out.append((name, support))
     missing = sorted(set(given) - {name for name, site in tr.items() if site["type"] == "sample"})
     if missing:
-        raise ModelError(f"the model has no sample sites {missing}")
+        raise EnumerationError(f"the model has no sample sites {missing}")
     if not out and not given:
-        raise ModelError("the model has no latent sample sites")
+        raise EnumerationError("the model has no latent sample sites")
     return out
 
 
@@ -109,12 +110,12 @@ def _joint(model, sites, args, kwargs, given: dict | None = None):
             lp = lp * site["scale"]
         lp = jnp.asarray(lp)
         if lp.ndim > len(shape):
-            raise ModelError(f"site {name!r} has a log density of shape {lp.shape}, more dims than the "
+            raise EnumerationError(f"site {name!r} has a log density of shape {lp.shape}, more dims than the "
                              f"{n} enumerated sites: reduce it to a scalar per hypothesis")
         if given and name in given:
             padded = lp.reshape((1,) * (n + 1 - lp.ndim) + lp.shape)
             if any(k != 1 for k in padded.shape[1:]):
-                raise ModelError(f"continuous site {name!r} depends on the enumerated sites (its log density has "
+                raise EnumerationError(f"continuous site {name!r} depends on the enumerated sites (its log density has "
                                  f"shape {lp.shape}): its prior may depend only on other continuous sites")
             log_given = log_given + jnp.broadcast_to(padded.reshape(padded.shape[:1]), shape[:1])
         joint = joint + jnp.broadcast_to(lp, shape)
@@ -129,7 +130,7 @@ def enumerate_given(model: Callable, given: dict, *args, **kwargs) -> Conditiona
     """The joint over the enumerable sites of ``model`` for each of N values of the ``given`` sites.
 
     ``given`` maps site names (typically continuous) to (N,) values. Their prior must not depend on the
-    enumerated sites (a ModelError otherwise): then ``log_given`` is their marginal prior density, the
+    enumerated sites (a EnumerationError otherwise): then ``log_given`` is their marginal prior density, the
     log q of a prior proposal.
     """
     sites = _latent_sites(model, args, kwargs, frozenset(given))
@@ -142,7 +143,7 @@ def enumerate_model(model: Callable, *args, **kwargs) -> EnumerationResult:
     sites = latent_sites(model, *args, **kwargs)
     joint, _ = _joint(model, sites, args, kwargs)
     if not np.isfinite(joint).any():
-        raise ModelError("every hypothesis has zero probability (the joint is -inf everywhere)")
+        raise EnumerationError("every hypothesis has zero probability (the joint is -inf everywhere)")
     log_ev = float(np.logaddexp.reduce(joint.ravel()))
     return EnumerationResult(tuple(s for s, _ in sites), tuple(s for _, s in sites), joint, log_ev,
                              np.exp(joint - log_ev))

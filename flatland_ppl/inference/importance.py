@@ -10,7 +10,7 @@ proposal; for each, every z is enumerated exactly (``enumerate_given``: one mode
 Proposals (``importance_sample(proposal=...)``):
 - ``"prior"``: the continuous sites' prior, sampled by running the model under ``seed``/``trace`` with a
   likelihood that returns 0; log q is their prior log density (the given sites' ``log_prob`` in the joint),
-  which is only their marginal prior if it does not depend on the enumerated sites (checked: ModelError).
+  which is only their marginal prior if it does not depend on the enumerated sites (checked: EnumerationError).
 - ``"adaptive"``: a pilot run with the prior, then a Gaussian fitted to its weighted draws in each site's
   unconstrained space (``numpyro``'s ``biject_to(support)``: log f for a positive strength), its covariance
   widened by ``widen**2``, mixed with the prior (weight ``defensive``) so that the weights stay bounded
@@ -34,7 +34,7 @@ import numpy as np
 from numpyro import handlers
 from numpyro.distributions.transforms import biject_to
 
-from .enumerate import ModelError, enumerate_given
+from .enumerate import EnumerationError, enumerate_given
 
 PARETO_K_THRESHOLD = 0.7
 ESS_FRACTION_THRESHOLD = 0.1
@@ -267,7 +267,7 @@ def weigh(model: Callable, likelihood, sites, values: np.ndarray, proposal: Prop
     log_q = np.asarray(proposal.log_density(values, cond.log_given), dtype=np.float64)
     lw = np.where(np.isfinite(log_marginal), log_marginal - log_q, -np.inf)
     if not np.isfinite(lw).any():
-        raise ModelError("every particle has zero weight: the likelihood or prior is 0 at every draw")
+        raise EnumerationError("every particle has zero weight: the likelihood or prior is 0 at every draw")
     ess, k = effective_sample_size(lw), pareto_k(lw)
     notes = weight_warnings(ess, len(lw), k)
     if warn:
@@ -290,7 +290,7 @@ def importance_sample(rng_key, model: Callable, likelihood, *, n_particles: int 
         raise ValueError("importance sampling needs at least 2 particles")
     sites = continuous_sites(model, likelihood)
     if not sites:
-        raise ModelError("the model has no continuous latent sites to importance-sample (use exact enumeration)")
+        raise EnumerationError("the model has no continuous latent sites to importance-sample (use exact enumeration)")
     prior = prior_proposal(model, likelihood, sites)
     k_pilot, k_main = jax.random.split(rng_key)
     if isinstance(proposal, Proposal):

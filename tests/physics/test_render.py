@@ -10,10 +10,15 @@ import numpy as np
 import pytest
 from PIL import Image, ImageColor
 
-from physics import DEFAULT_PARAMS, Frames, default_scene, make_scene, rollout
-from physics import render
-from physics.render import (default_keyframe_indices, frame_layout, pixel_coordinates, render_frames,
-                            save_keyframes, write_video)
+from flatland_ppl.physics import DEFAULT_PARAMS, Frames, default_scene, make_scene, render, rollout
+from flatland_ppl.physics.render import (
+    default_keyframe_indices,
+    frame_layout,
+    pixel_coordinates,
+    render_frames,
+    save_keyframes,
+    write_video,
+)
 
 FPS = DEFAULT_PARAMS.fps
 SIZE = 240

@@ -8,11 +8,19 @@ import zipfile
 import numpy as np
 import pytest
 
-from physics import DEFAULT_PARAMS, PhysicsParams, default_scene, reset, rollout, step
-from physics.scene import SceneError
-from physics.stimulus import (FORMAT_NAME, FORMAT_VERSION, META_FIELDS, Stimulus, StimulusError, load_stimulus,
-                              save_stimulus, validate_stimulus)
-import physics.stimulus as stimulus_module
+import flatland_ppl.physics.stimulus as stimulus_module
+from flatland_ppl.physics import DEFAULT_PARAMS, PhysicsParams, default_scene, reset, rollout, step
+from flatland_ppl.physics.scene import SceneError
+from flatland_ppl.physics.stimulus import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    META_FIELDS,
+    Stimulus,
+    StimulusError,
+    load_stimulus,
+    save_stimulus,
+    validate_stimulus,
+)
 
 STRENGTHS = [20.0, 20.0]
 N_DECISIONS = 20

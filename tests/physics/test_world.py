@@ -7,9 +7,23 @@ import sys
 import numpy as np
 import pytest
 
-from physics import (DEFAULT_PARAMS, DIRECTIONS, LAYOUTS, MOVE_ACTIONS, Action, PhysicsParams, SceneError, Simulator,
-                     default_scene, layout_walls, make_scene, reset, rollout, step)
-from physics.scene import validate_scene
+from flatland_ppl.physics import (
+    DEFAULT_PARAMS,
+    DIRECTIONS,
+    LAYOUTS,
+    MOVE_ACTIONS,
+    Action,
+    PhysicsParams,
+    SceneError,
+    Simulator,
+    default_scene,
+    layout_walls,
+    make_scene,
+    reset,
+    rollout,
+    step,
+)
+from flatland_ppl.physics.scene import validate_scene
 
 STRENGTHS = [20.0, 20.0]
 

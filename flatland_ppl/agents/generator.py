@@ -1,0 +1,250 @@
+"""The stimulus generator: random scenes, minds and relationships → planned episodes → stimulus files.
+
+Each stimulus ``index`` is generated from its own seed ``SeedSequence([seed, index])``, so a stimulus does
+not depend on the number of workers or the order they finish in, and an interrupted run resumes by skipping
+the files already written (each file is written atomically, so a file that exists is complete).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from flatland_ppl.agents.episodes import run_episode
+from flatland_ppl.agents.goals import Goal, personal_goals
+from flatland_ppl.agents.planner.hierarchical import AgentMind, PlannerConfig
+from flatland_ppl.agents.planner.mcts import MCTSConfig
+from flatland_ppl.agents.planner.potentials import geometry
+from flatland_ppl.errors import SettingsError
+from flatland_ppl.parallel import imap_progress
+from flatland_ppl.physics import DEFAULT_PARAMS, LAYOUTS, SceneError, make_scene
+from flatland_ppl.physics.build import DEFAULT_ENTITIES
+from flatland_ppl.physics.stimulus import Stimulus, StimulusError, load_stimulus, save_stimulus
+from flatland_ppl.vocabulary import pair_relationship
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """What the generator samples. Defaults are the paper's set-up: 2 agents, 1 object, 4 landmarks, 10 s."""
+
+    duration: float = 10.0
+    layouts: tuple[str, ...] = tuple(LAYOUTS)
+    agent_radius: tuple[float, float] = (0.8, 1.0)
+    object_radius: tuple[float, float] = (0.8, 1.2)
+    strength_levels: tuple[float, ...] = (20.0, 30.0, 45.0)
+    alpha_levels: tuple[float, ...] = (-1.0, 0.0, 1.0)
+    # "one": at most one agent is social: alpha = (a, 0) or (0, a) with a drawn from alpha_levels and the social
+    # agent drawn uniformly, so the pair is neutral / friendly / adversarial with P = 1/3 each (for the default
+    # levels) and the helped or hindered goal is one the other agent pursues. "independent": every alpha_ij
+    # drawn independently from alpha_levels.
+    social: str = "one"
+    require_reachable: bool = False  # resample goals until reachable (geodesically connected)
+    social_own_weight: float = 0.0  # weight of a social agent's personal goal (0: it only helps or hinders)
+    simulations: int = 100
+    depth: int = 6
+
+    def __post_init__(self):
+        unknown = [n for n in self.layouts if n not in LAYOUTS]
+        if unknown:
+            raise SettingsError(f"generator: unknown layout(s) {', '.join(unknown)}")
+        if self.social not in ("one", "independent"):
+            raise SettingsError(f"generator: social must be 'one' or 'independent', got {self.social!r}")
+        if self.duration <= 0 or not self.strength_levels or not self.alpha_levels or not self.layouts:
+            raise SettingsError("generator: duration must be > 0 and the level lists non-empty")
+
+    def planner(self) -> PlannerConfig:
+        return PlannerConfig(mcts=MCTSConfig(simulations=self.simulations, depth=self.depth))
+
+    @property
+    def n_decisions(self) -> int:
+        return max(1, round(self.duration / DEFAULT_PARAMS.decision_seconds))
+
+
+def goal_reachable(scene, actor: int, goal: Goal, positions) -> bool:
+    """Whether the wall-aware distances the goal needs are finite (the rooms are connected)."""
+    geo = geometry(scene)
+    dmap = geo.dmap
+
+    def connected(p, q_field):
+        return dmap.connected(float(dmap.sample(q_field, [p])[0]))
+
+    if goal.kind == "on":
+        lm_field = dmap.field_to_box(scene.landmarks[goal.landmark].lower, scene.landmarks[goal.landmark].upper)
+        ok = connected(positions[goal.entity], lm_field)
+        if goal.entity != actor:
+            ok &= connected(positions[actor], dmap.field_to_point(positions[goal.entity]))
+        return bool(ok)
+    return bool(connected(positions[goal.entity], dmap.field_to_point(positions[goal.target])))
+
+
+def sample_setup(rng: np.random.Generator, config: GeneratorConfig):
+    """(scene, minds) for one stimulus."""
+    for _ in range(1000):
+        layout = str(rng.choice(config.layouts))
+        radii = [rng.uniform(*config.agent_radius), rng.uniform(*config.agent_radius),
+                 rng.uniform(*config.object_radius)]
+        positions = [tuple(rng.uniform(r + 0.3, 20.0 - r - 0.3, size=2)) for r in radii]
+        try:
+            scene = make_scene(layout, positions, radii, entities=DEFAULT_ENTITIES)
+        except SceneError:
+            continue
+        agents = scene.agent_indices
+        goals = [personal_goals(scene, a)[int(rng.integers(len(personal_goals(scene, a))))] for a in agents]
+        pos = np.array(positions)
+        if any(g.achieved(scene, pos) for g in goals):
+            continue
+        if config.require_reachable and not all(goal_reachable(scene, a, g, pos) for a, g in zip(agents, goals)):
+            continue
+        strengths = [float(rng.choice(config.strength_levels)) for _ in agents]
+        m = len(agents)
+        if config.social == "independent":
+            alphas = [[0.0 if i == j else float(rng.choice(config.alpha_levels)) for j in range(m)] for i in range(m)]
+        else:
+            level, who = float(rng.choice(config.alpha_levels)), int(rng.integers(m))
+            alphas = [[level if (i == who and j != i) else 0.0 for j in range(m)] for i in range(m)]
+        minds = tuple(AgentMind(g, f, tuple(a), own_weight=config.social_own_weight if any(a) else 1.0)
+                      for g, f, a in zip(goals, strengths, alphas))
+        return scene, minds
+    raise SettingsError("could not sample a valid scene in 1000 tries")
+
+
+def stimulus_seed(seed: int, index: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, index]))
+
+
+def generate_one(index: int, seed: int, config: GeneratorConfig) -> Stimulus:
+    """Stimulus ``index`` of the run with ``seed``; pure in its arguments."""
+    rng = stimulus_seed(seed, index)
+    scene, minds = sample_setup(rng, config)
+    return make_stimulus(scene, minds, rng, config, seed=seed, index=index)
+
+
+def make_stimulus(scene, minds, rng: np.random.Generator, config: GeneratorConfig, *, seed: int, index: int,
+                  name: str | None = None) -> Stimulus:
+    """Run planning agents with ``minds`` in ``scene`` and package the episode with its ground truth."""
+    episode = run_episode(scene, minds, rng, n_decisions=config.n_decisions, config=config.planner())
+    agents = scene.agent_indices
+    labels = [goal_label(scene, a, m) for a, m in zip(agents, minds)]
+    truth = {
+        "strengths": [m.strength for m in minds],
+        "goals": [m.goal.to_dict(scene) for m in minds],
+        "alpha": [list(m.alpha) for m in minds],
+        "seed": int(seed),
+        "relationship": pair_relationship(minds[0].alpha[1], minds[1].alpha[0]) if len(minds) == 2 else "n/a",
+        "generator": {"index": index, "config": _jsonable(asdict(config)),
+                      "own_weight": [m.own_weight for m in minds]},
+        "outcomes": {
+            "goal_labels": labels,
+            "success_frame": [int(x) for x in episode.success_frame],
+            "objective_labels": [list(x) for x in episode.objective_labels],
+            "chosen_objective": episode.chosen_objectives.tolist(),
+            "subgoals": [list(s) for s in episode.subgoals],
+        },
+    }
+    return Stimulus(scene=scene, params=DEFAULT_PARAMS, frames=episode.frames, actions=episode.actions,
+                    ground_truth=truth, metadata={"name": name or f"stim_{index:05d}", "created_by": "flatland generate"})
+
+
+def demo_stimulus(*, duration: float = 10.0, simulations: int = 100) -> Stimulus:
+    """The embedded default: in the default scene orange brings the ball to blue; purple, stronger, hinders it."""
+    from flatland_ppl.physics import default_scene
+
+    scene = default_scene()
+    minds = (AgentMind(Goal("on", 2, landmark=2), 20.0, (0.0, 0.0)),
+             AgentMind(Goal("on", 1, landmark=1), 45.0, (-1.0, 0.0), own_weight=0.0))
+    config = GeneratorConfig(duration=duration, simulations=simulations)
+    return make_stimulus(scene, minds, stimulus_seed(0, 0), config, seed=0, index=0, name="demo")
+
+
+def goal_label(scene, agent: int, mind: AgentMind) -> str:
+    """The paper's 12-way label: "help"/"hinder" for a social agent, else its personal goal."""
+    social = [a for a in mind.alpha if a != 0]
+    if social:
+        return "help" if social[0] > 0 else "hinder"
+    return mind.goal.label(scene, agent)
+
+
+def _jsonable(obj):
+    return json.loads(json.dumps(obj))
+
+
+MANIFEST_COLUMNS = ("file", "index", "layout", "goal_0", "goal_1", "strength_0", "strength_1", "alpha_01", "alpha_10",
+                    "relationship", "success_frame_0", "success_frame_1")
+
+
+def manifest_row(path: Path, stim: Stimulus) -> dict:
+    t = stim.ground_truth
+    o = t["outcomes"]
+    return {"file": path.name, "index": t["generator"]["index"], "layout": stim.scene.layout,
+            "goal_0": o["goal_labels"][0], "goal_1": o["goal_labels"][1],
+            "strength_0": t["strengths"][0], "strength_1": t["strengths"][1],
+            "alpha_01": t["alpha"][0][1], "alpha_10": t["alpha"][1][0], "relationship": t["relationship"],
+            "success_frame_0": o["success_frame"][0], "success_frame_1": o["success_frame"][1]}
+
+
+def _worker(job):
+    index, seed, config, out = job
+    path = Path(out) / f"stim_{index:05d}.npz"
+    stim = generate_one(index, seed, config)
+    save_stimulus(path, stim)
+    return index
+
+
+def _complete(path: Path) -> bool:
+    if not path.exists():
+        return False
+    try:
+        load_stimulus(path)
+        return True
+    except StimulusError:
+        return False
+
+
+def generate(out: Path, *, n: int, seed: int, config: GeneratorConfig = GeneratorConfig(), workers: int | None = None,
+             progress: bool = True) -> Path:
+    """Write ``n`` stimuli and ``manifest.csv`` into ``out``; resumes where a previous run stopped."""
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = out / "generator.json"
+    wanted = {"seed": seed, "config": _jsonable(asdict(config))}
+    if settings.exists():
+        previous = _renamed_settings(json.loads(settings.read_text()))
+        if previous != wanted:
+            raise SettingsError(f"{out} holds stimuli generated with other settings ({settings}); use another --out")
+    else:
+        settings.write_text(json.dumps(wanted, indent=1))
+    todo = [i for i in range(n) if not _complete(out / f"stim_{i:05d}.npz")]
+    jobs = [(i, seed, config, str(out)) for i in todo]
+    for _ in imap_progress(_worker, jobs, workers=workers, desc="generate", unit="stim", progress=progress, total=n,
+                           initial=n - len(todo)):
+        pass
+    return write_manifest(out, n)
+
+
+_RENAMED = {"n_simulations": "simulations", "max_depth": "depth"}  # the names of GeneratorConfig before 0.2
+
+
+def _renamed_settings(previous):
+    """generator.json as this version names its fields (folders written by earlier versions keep resuming)."""
+    config = previous.get("config") if isinstance(previous, dict) else None
+    if isinstance(config, dict):
+        previous = {**previous, "config": {_RENAMED.get(k, k): v for k, v in config.items()}}
+    return previous
+
+
+def write_manifest(out: Path, n: int) -> Path:
+    rows = [manifest_row(out / f"stim_{i:05d}.npz", load_stimulus(out / f"stim_{i:05d}.npz")) for i in range(n)]
+    path = out / "manifest.csv"
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=MANIFEST_COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, path)
+    return path

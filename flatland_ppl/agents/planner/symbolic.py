@@ -1,0 +1,190 @@
+"""The symbolic planner: A* over symbolic states yields the sub-goals that achieve (or hinder) a goal.
+
+Facts are tuples: ``("on", e, l)`` entity e on landmark l, ``("near", a, b)`` a can touch/grab b (the paper's
+Reachable), ``("held", i, e)`` agent i is attached to e, and for hindering ``("away", e, l)`` e was pushed off
+its way to l (or away from b) and ``("blocked", e, l)`` the actor stands between e and l. Absent facts are
+false (the negations).
+
+Operators (sub-goals) of an actor i: ``reach(e)``, ``grab(e)``, ``release(e)``, ``go(l)``, ``carry(e, l)``,
+``bring(e, t)`` (carry e to entity t), and the hindering ``block(e, l)``, ``push_away(e, l)``,
+``take_away(e, l)``. Each has a cost given by a ``cost`` callback (physical estimates in
+:mod:`flatland_ppl.agents.planner.costs`; unit costs in tests); A* returns the cheapest sequence.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+Fact = tuple
+LANDMARK_NONE = -1
+
+
+@dataclass(frozen=True)
+class SubGoal:
+    """One step of a symbolic plan: ``op`` by ``actor`` on ``entity`` (and a ``landmark`` or ``target``)."""
+
+    op: str
+    actor: int
+    entity: int = -1
+    landmark: int = LANDMARK_NONE
+    target: int = -1
+
+    def describe(self, entity_names, landmark_names) -> str:
+        e = entity_names[self.entity] if self.entity >= 0 else ""
+        if self.landmark >= 0:
+            return f"{self.op}({e}, {landmark_names[self.landmark]})" if e else f"{self.op}({landmark_names[self.landmark]})"
+        if self.target >= 0:
+            return f"{self.op}({e}, {entity_names[self.target]})"
+        return f"{self.op}({e})"
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A symbolic planning problem for one actor.
+
+    ``goal`` facts must all hold at the end and ``forbidden`` facts must not; ``movable`` entities are the
+    ones the actor may grab; ``hinder`` enables the hindering operators.
+    """
+
+    actor: int
+    facts: frozenset
+    goal: frozenset
+    forbidden: frozenset = frozenset()
+    movable: tuple[int, ...] = ()
+    n_landmarks: int = 4
+    entities: tuple[int, ...] = ()
+    hinder: bool = False
+
+    def satisfied(self, facts: frozenset) -> bool:
+        return self.goal <= facts and not (self.forbidden & facts)
+
+
+CostFn = Callable[[SubGoal, frozenset], float]
+
+
+def _held_by(facts: frozenset, actor: int):
+    return next((f[2] for f in facts if f[0] == "held" and f[1] == actor), None)
+
+
+def _moved(facts: set, entity: int) -> None:
+    """Entity ``entity`` changes place: its landmark and proximity facts no longer hold."""
+    for f in list(facts):
+        if (f[0] == "on" and f[1] == entity) or (f[0] == "near" and entity in (f[1], f[2])):
+            facts.discard(f)
+
+
+def successors(problem: Problem, facts: frozenset) -> Iterable[tuple[SubGoal, frozenset]]:
+    """Applicable operators of the actor and the facts after each."""
+    i = problem.actor
+    held = _held_by(facts, i)
+    others = [e for e in problem.entities if e != i]
+    for e in others:
+        if ("near", i, e) not in facts:
+            new = set(facts)
+            _moved(new, i)
+            if held is not None:
+                _moved(new, held)
+                new.add(("near", i, held))
+            new.add(("near", i, e))
+            yield SubGoal("reach", i, e), frozenset(new)
+    if held is None:
+        for e in others:
+            if ("near", i, e) in facts and e in problem.movable:
+                yield SubGoal("grab", i, e), facts | {("held", i, e)}
+    else:
+        yield SubGoal("release", i, held), facts - {("held", i, held)}
+    for lm in range(problem.n_landmarks):
+        if held is None and ("on", i, lm) not in facts:
+            new = set(facts)
+            _moved(new, i)
+            new.add(("on", i, lm))
+            yield SubGoal("go", i, landmark=lm), frozenset(new)
+        if held is not None and ("on", held, lm) not in facts:
+            new = set(facts)
+            _moved(new, i)
+            _moved(new, held)
+            new |= {("on", held, lm), ("near", i, held)}
+            yield SubGoal("carry", i, held, landmark=lm), frozenset(new)
+    if held is not None:
+        for t in others:
+            if t != held and ("near", held, t) not in facts:
+                new = set(facts)
+                _moved(new, i)
+                _moved(new, held)
+                new |= {("near", held, t), ("near", t, held), ("near", i, held)}
+                yield SubGoal("bring", i, held, target=t), frozenset(new)
+    if problem.hinder:
+        for f in problem.goal:
+            if f[0] not in ("away", "blocked"):
+                continue
+            _, e, where = f
+            kw = {"landmark": where} if f[0] != "away" or where >= 0 else {}
+            if f[0] == "blocked" and f not in facts:
+                yield SubGoal("block", i, e, landmark=where), facts | {f}
+            if f[0] == "away" and f not in facts:
+                if held == e:
+                    yield SubGoal("take_away", i, e, **kw), facts | {f}
+                elif ("near", i, e) in facts:
+                    yield SubGoal("push_away", i, e, **kw), facts | {f}
+
+
+_SUCCESSORS: dict = {}
+_SUCCESSORS_MAX = 200_000
+
+
+def _successors_cached(problem: Problem, context: tuple, facts: frozenset) -> tuple:
+    """``successors`` as a tuple, memoised: it depends only on the facts and on the problem's actor, entities,
+    movable entities, landmarks and (when hindering) goal, so every A* of every step shares it."""
+    key = (context, facts)
+    out = _SUCCESSORS.get(key)
+    if out is None:
+        if len(_SUCCESSORS) >= _SUCCESSORS_MAX:
+            _SUCCESSORS.clear()
+        out = _SUCCESSORS[key] = tuple(successors(problem, facts))
+    return out
+
+
+def astar(problem: Problem, cost: CostFn, *, heuristic: Callable[[frozenset], float] | None = None,
+          max_expansions: int = 20000) -> list[SubGoal] | None:
+    """The cheapest operator sequence from ``problem.facts`` to a state satisfying the problem, or None.
+
+    ``heuristic`` must not overestimate the remaining cost (default 0: uniform-cost search); ties are broken
+    by insertion order, so the result is deterministic.
+    """
+    h = heuristic or (lambda facts: 0.0)
+    counter = itertools.count()
+    start = problem.facts
+    frontier = [(h(start), 0.0, next(counter), start)]
+    best = {start: 0.0}
+    parent: dict[frozenset, tuple[frozenset, SubGoal]] = {}
+    expansions = 0
+    context = (problem.actor, problem.entities, problem.movable, problem.n_landmarks,
+               problem.goal if problem.hinder else None)
+    while frontier:
+        _, g, _, facts = heapq.heappop(frontier)
+        if g > best.get(facts, float("inf")):
+            continue
+        if problem.satisfied(facts):
+            plan = []
+            while facts in parent:
+                facts, op = parent[facts]
+                plan.append(op)
+            return plan[::-1]
+        expansions += 1
+        if expansions > max_expansions:
+            return None
+        for op, nxt in _successors_cached(problem, context, facts):
+            g2 = g + max(0.0, float(cost(op, facts)))
+            if g2 < best.get(nxt, float("inf")):
+                best[nxt] = g2
+                parent[nxt] = (facts, op)
+                heapq.heappush(frontier, (g2 + h(nxt), g2, next(counter), nxt))
+    return None
+
+
+def unit_cost(op: SubGoal, facts: frozenset) -> float:
+    """Every operator costs 1 (shortest sequence in steps)."""
+    return 1.0

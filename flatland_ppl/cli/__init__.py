@@ -1,0 +1,97 @@
+"""The ``flatland`` command line: one entry point, one subcommand per job.
+
+Every user error (a bad file, option or model file: a ``flatland_ppl.errors.FlatlandError``, or a file
+that cannot be opened) is printed on one line and exits with status 2; set ``FLATLAND_DEBUG=1`` to see the
+traceback instead. ``--quiet`` prints nothing but errors. The entry point is where global state is chosen:
+JAX's 64-bit mode (GSPI's physics distances are float64) and matplotlib's Agg backend (figures are files).
+Nothing in the package imports this wing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import sys
+
+from flatland_ppl.cli.demo import add_demo
+from flatland_ppl.cli.evaluate import add_evaluate, add_train_cues
+from flatland_ppl.cli.generate import add_generate
+from flatland_ppl.cli.infer import add_infer
+from flatland_ppl.cli.options import HelpFormatter
+from flatland_ppl.cli.world import add_layouts, add_render, add_simulate
+from flatland_ppl.errors import FlatlandError
+
+EXIT_USAGE = 2
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("flatland-ppl")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        return "unknown (not installed)"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="flatland", formatter_class=HelpFormatter,
+                                     description="Flatland-PPL: generate Heider-Simmel animations with physics and "
+                                                 "planning agents, and infer goals, relationships and strengths from "
+                                                 "them (GSPI). 'flatland COMMAND --help' for each command.")
+    parser.add_argument("--version", action="version", version=f"flatland-ppl {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in (add_simulate, add_render, add_generate, add_infer, add_layouts, add_demo, add_train_cues,
+                add_evaluate):
+        add(sub)
+    return parser
+
+
+def choose_global_state() -> None:
+    """What the command line, as the entry point, decides for the whole process."""
+    import jax
+    import matplotlib
+
+    jax.config.update("jax_enable_x64", True)
+    matplotlib.use("Agg")
+
+
+def run_command(args, fn) -> int:
+    """Run one subcommand; user errors become one line on stderr and exit status 2."""
+    choose_global_state()
+    quiet = getattr(args, "quiet", False)
+    if quiet:
+        os.environ["TQDM_DISABLE"] = "1"  # progress bars, here and in the worker processes
+    try:
+        with open(os.devnull, "w") if quiet else contextlib.nullcontext(sys.stdout) as out, \
+                contextlib.redirect_stdout(out):
+            return fn(args)
+    except (FlatlandError, OSError) as err:
+        if os.environ.get("FLATLAND_DEBUG"):
+            raise
+        if isinstance(err, BrokenPipeError):
+            return _broken_pipe()
+        message = str(err).replace("\n", " ")
+        if isinstance(err, OSError) and err.filename and str(err.filename) not in message:
+            message = f"{err.filename}: {message}"
+        print(f"flatland {args.command}: error: {message}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"flatland {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _broken_pipe() -> int:
+    """The reader of our output went away (``flatland layouts | head``): stop quietly."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())  # so that flushing stdout at exit does not fail again
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return run_command(args, args.run)
+
+
+__all__ = ["EXIT_USAGE", "build_parser", "main", "run_command"]

@@ -1,0 +1,140 @@
+"""Loading a NumPyro model file (``models/*.py``) and checking its contract, with one-line errors.
+
+A model file is Python that runs with your rights when it is loaded: load only files you trust.
+
+A model file declares its strengths either as a grid, ``STRENGTHS = (f_1, ..., f_F)`` (categorical
+``strength_<agent>`` sites index it; exact enumeration), or as a range, ``STRENGTH_RANGE = (lo, hi)``
+(continuous ``strength_<agent>`` sites in forces; importance sampling / SMC, see
+``flatland_ppl.gspi.continuous``); ``ALPHAS`` the alpha of each relationship level; and the observer,
+either as ``OBSERVER = Observer(...)`` (``flatland_ppl.settings.Observer``) or, as files written before it
+existed do, by the module constants ``BETA``, ``ACTION_TEMPERATURE``, ``LAPSE``, ``OBJECTIVE_TEMPERATURE``
+and ``OWN_WEIGHT_WHEN_SOCIAL`` (each optional; missing ones take the ``Observer`` defaults).
+
+The file is executed with JAX's 64-bit mode on, so constants it builds with ``jnp`` are float64 as the
+likelihood is.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from flatland_ppl.errors import ModelError
+from flatland_ppl.settings import OBSERVER_RANGES, Observer
+
+ROOT_MODELS = Path(importlib.util.find_spec("flatland_ppl.models").origin).resolve().parent  # the shipped files
+DEFAULT_MODEL = ROOT_MODELS / "gspi.py"
+OBSERVER_CONSTANTS = {"BETA": "beta", "ACTION_TEMPERATURE": "action_temperature", "LAPSE": "lapse",
+                      "OBJECTIVE_TEMPERATURE": "objective_temperature",
+                      "OWN_WEIGHT_WHEN_SOCIAL": "own_weight_when_social"}
+
+
+@dataclass(frozen=True)
+class ModelFile:
+    """A loaded model file: its ``model(likelihood)``, strength grid or range, alpha levels and observer."""
+
+    path: Path
+    model: Callable
+    strengths: tuple[float, ...]
+    alphas: tuple[float, ...]
+    observer: Observer = Observer()
+    strength_range: tuple[float, float] | None = None  # (lo, hi) of continuous strengths; None for a grid
+
+    @property
+    def continuous(self) -> bool:
+        """Whether the strengths are continuous (``STRENGTH_RANGE``) rather than a grid (``STRENGTHS``)."""
+        return self.strength_range is not None
+
+
+def _numbers(module, name: str, path: Path) -> tuple[float, ...]:
+    value = getattr(module, name, None)
+    if value is None:
+        raise ModelError(f"{path}: the model file must define {name} (a tuple of numbers)")
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError, OverflowError):
+        raise ModelError(f"{path}: {name} must be a tuple of numbers, got {value!r}") from None
+    if not out or not all(math.isfinite(v) for v in out):
+        raise ModelError(f"{path}: {name} must be a non-empty tuple of finite numbers, got {value!r}")
+    return out
+
+
+def _observer(module, path: Path) -> Observer:
+    """The model file's ``OBSERVER``, or one built from its constants (the defaults for missing ones)."""
+    constants = [name for name in OBSERVER_CONSTANTS if hasattr(module, name)]
+    declared = getattr(module, "OBSERVER", None)
+    if declared is not None:
+        if constants:
+            raise ModelError(f"{path}: define the observer either as OBSERVER = Observer(...) or by the constants "
+                             f"{', '.join(OBSERVER_CONSTANTS)}, not both (found OBSERVER and {', '.join(constants)})")
+        if not isinstance(declared, Observer):
+            raise ModelError(f"{path}: OBSERVER must be a flatland_ppl.Observer, got {type(declared).__name__}")
+        return declared
+    values = {}
+    for name in constants:
+        value = getattr(module, name)
+        try:
+            value = float(value)
+        except (TypeError, ValueError, OverflowError):
+            raise ModelError(f"{path}: {name} must be a number, got {value!r}") from None
+        allowed, words = OBSERVER_RANGES[OBSERVER_CONSTANTS[name]]
+        if not (math.isfinite(value) and allowed(value)):
+            raise ModelError(f"{path}: {name} = {value!r} must be {words}")
+        values[OBSERVER_CONSTANTS[name]] = value
+    return Observer(**values)
+
+
+def load_model_file(path: str | Path | None = None) -> ModelFile:
+    """Import a model file by path (default ``models/gspi.py``) and check that it defines ``model``,
+    ``STRENGTHS`` or ``STRENGTH_RANGE``, ``ALPHAS`` and a valid observer. The file runs with your rights."""
+    import jax
+
+    path = Path(path) if path is not None else DEFAULT_MODEL
+    if not path.exists():
+        raise ModelError(f"{path}: no such model file")
+    if path.suffix != ".py":
+        raise ModelError(f"{path}: a model file is a Python file (.py)")
+    name = f"flatland_model_{abs(hash(str(path.resolve())))}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        with jax.enable_x64(True):
+            spec.loader.exec_module(module)
+    except SyntaxError as err:
+        raise ModelError(f"{path}:{err.lineno}: syntax error: {err.msg}") from None
+    except Exception as err:  # a user's file can raise anything on import
+        raise ModelError(f"{path}: importing the model file failed: {type(err).__name__}: {err}") from None
+    finally:
+        sys.modules.pop(name, None)
+    model = getattr(module, "model", None)
+    if not callable(model):
+        raise ModelError(f"{path}: the model file must define a function model(likelihood)")
+    has_grid, has_range = hasattr(module, "STRENGTHS"), hasattr(module, "STRENGTH_RANGE")
+    if has_grid and has_range:
+        raise ModelError(f"{path}: define either STRENGTHS (a grid) or STRENGTH_RANGE (continuous), not both")
+    strength_range = None
+    if has_range:
+        strength_range = _numbers(module, "STRENGTH_RANGE", path)
+        if len(strength_range) != 2:
+            raise ModelError(f"{path}: STRENGTH_RANGE must be two numbers (lo, hi), got {module.STRENGTH_RANGE!r}")
+        if strength_range[0] <= 0:
+            raise ModelError(f"{path}: STRENGTH_RANGE must be positive forces, got {strength_range}")
+        if strength_range[0] >= strength_range[1]:
+            raise ModelError(f"{path}: STRENGTH_RANGE = {strength_range} needs lo < hi")
+        strengths = ()
+    else:
+        if not has_grid:
+            raise ModelError(f"{path}: the model file must define STRENGTHS (a tuple of numbers) or "
+                             "STRENGTH_RANGE (lo, hi)")
+        strengths = _numbers(module, "STRENGTHS", path)
+        if any(f <= 0 for f in strengths):
+            raise ModelError(f"{path}: STRENGTHS must be positive forces, got {strengths}")
+    alphas = _numbers(module, "ALPHAS", path)
+    return ModelFile(path, model, strengths, alphas, _observer(module, path), strength_range)
+
+
+__all__ = ["DEFAULT_MODEL", "ModelFile", "OBSERVER_CONSTANTS", "ROOT_MODELS", "load_model_file"]

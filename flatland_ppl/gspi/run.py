@@ -1,0 +1,97 @@
+"""Exact GSPI on one stimulus: the host tables, the model file's prior, and exact enumeration over the grid.
+
+``run_exact(stimulus, model)`` returns an :class:`ExactRun`: the enumeration (joint, posterior, evidence)
+with its axes in GSPI's order (g_i, f_i, alpha_i, g_j, f_j, alpha_j), the per-step log-likelihoods (the
+filtered posterior over time is read from them) and the tables. ``flatland_ppl.results.summary.summarise``
+turns it into what a person reads; ``flatland_ppl.results.datatree`` into an ArviZ DataTree.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from flatland_ppl.errors import ModelError
+from flatland_ppl.gspi.contraction import step_log_likelihoods
+from flatland_ppl.gspi.model_file import ModelFile
+from flatland_ppl.gspi.prepare import Prepared, prepare
+from flatland_ppl.gspi.tables import Tables, compute_tables
+from flatland_ppl.inference.enumerate import EnumerationError, EnumerationResult, enumerate_model
+from flatland_ppl.inference.importance import NullLikelihood
+from flatland_ppl.physics.stimulus import Stimulus
+from flatland_ppl.settings import Execution, Observer, SearchBudget
+
+
+class ExactRun(NamedTuple):
+    """Exact enumeration of one stimulus (T used decision steps; grid (G, F, K, G, F, K))."""
+
+    prepared: Prepared
+    enumeration: EnumerationResult  # in the model file's site order
+    log_joint: np.ndarray  # (G, F, K, G, F, K) log p(H, x), GSPI's axis order
+    step_log_likelihoods: np.ndarray  # (T, G, F, K, G, F, K) log L_t(H)
+    times: np.ndarray  # (T,) seconds at the end of each used decision step
+    tables: Tables
+
+    @property
+    def log_prior(self) -> np.ndarray:
+        """(G, F, K, G, F, K) log p(H) as the model file declares it."""
+        return self.log_joint - self.step_log_likelihoods.sum(axis=0)
+
+
+def enumerate_checked(prepared: Prepared, likelihood) -> tuple[EnumerationResult, np.ndarray]:
+    """Exact enumeration of the model file with ``likelihood``, its sites checked against the GSPI contract;
+    returns (EnumerationResult, log joint with axes (g_i, f_i, alpha_i, g_j, f_j, alpha_j))."""
+    mf = prepared.model
+    try:
+        result = enumerate_model(mf.model, likelihood)
+    except EnumerationError as err:
+        raise ModelError(f"{mf.path}: {err}") from None
+    expected = prepared.site_names
+    if sorted(result.sites) != sorted(expected):
+        raise ModelError(f"{mf.path}: the model's latent sites are {list(result.sites)}; GSPI expects exactly "
+                         f"{expected}")
+    want = {"goal": prepared.n_goals, "strength": len(mf.strengths), "alpha": len(mf.alphas)}
+    for site, support in zip(result.sites, result.supports):
+        kind = site.split("_")[0]
+        if len(support) != want[kind]:
+            raise ModelError(f"{mf.path}: site {site!r} has {len(support)} values; it indexes a grid of {want[kind]}")
+    return result, np.transpose(result.log_joint, [result.sites.index(s) for s in expected])
+
+
+def prior_grid(prepared: Prepared) -> np.ndarray:
+    """log p(H) over (g_i, f_i, alpha_i, g_j, f_j, alpha_j) as the model file declares it."""
+    with jax.enable_x64(True):
+        return enumerate_checked(prepared, NullLikelihood(prepared.likelihood()))[1]
+
+
+def run_exact(stimulus: Stimulus, model: ModelFile | str | Path | None = None, *,
+              observer: Observer | Mapping | None = None, budget: SearchBudget = SearchBudget(),
+              execution: Execution = Execution()) -> ExactRun:
+    """Exact GSPI on ``stimulus`` with ``model`` (a ModelFile, a path, or None: ``models/gspi.py``).
+
+    ``observer`` replaces the model file's (an ``Observer``) or some of its fields (a mapping); ``budget`` is
+    the planner's search when the tables are computed; ``execution`` where (processes, the table cache).
+    Runs with JAX's 64-bit mode on and restores it afterwards.
+    """
+    prepared = prepare(stimulus.scene, model, observer=observer, budget=budget)
+    mf = prepared.model
+    if mf.continuous:
+        raise ModelError(f"{mf.path}: the strengths are continuous (STRENGTH_RANGE), which exact enumeration "
+                         "cannot sum over: use importance sampling or SMC (flatland_ppl.gspi.continuous)")
+    prior_grid(prepared)  # checks the model file's sites before any planning
+    with jax.enable_x64(True):
+        lik = prepared.likelihood(lambda: compute_tables(stimulus, prepared.tables, execution))
+        result, joint = enumerate_checked(prepared, lik)
+        tables = lik.host_tables()
+        step_ll = np.asarray(step_log_likelihoods({k: jnp.asarray(v) for k, v in tables._asdict().items()},
+                                                  mf.alphas, prepared.observer))
+    times = (tables.steps + 1) * stimulus.params.decision_seconds
+    return ExactRun(prepared, result, joint, step_ll, times, tables)
+
+
+__all__ = ["ExactRun", "enumerate_checked", "prior_grid", "run_exact"]

@@ -1,0 +1,396 @@
+"""The GSPI likelihood (the paper's Eq. 5), made affordable by tables computed once per stimulus.
+
+At decision step t, with observed states s^t -> s^{t+1} and hypothesis H = (g_i, f_i, alpha_i, g_j, f_j, alpha_j):
+
+    L_t(H) = sum_{a_i, a_j} K_t(a_i, a_j; f_i, f_j) A_i^t(a_i; f_i, g_i, alpha_i, g_j) A_j^t(a_j; f_j, g_j, alpha_j, g_i)
+    K_t    = exp(-beta * d(s^{t+1}, s_hat^{t+1}(s^t, a_i, a_j; f_i, f_j)))     one physics step from the observed state
+    A_i^t  = sum_o pi^a(a_i | s^t, f_i, o) pi^o(o | s^t, f_i, g_i, g_j, alpha_i)  Eq. 3
+
+The costly pieces depend on few variables and are computed on the host (pymunk + the planner), in parallel
+over decision steps: the physics ``distance`` (T, 12, 12, F, F) and, per agent, the motion planner's action
+action values and plan values for every *objective* (a goal of either agent, pursued or hindered; helping
+j's goal "ball -> blue" is the same query as having it oneself) and strength. Every hypothesis is then a
+tensor contraction (``flatland_ppl.gspi.contraction``), never a planner run.
+
+d(s, s') = ||positions - positions'|| + velocity_weight ||velocities - velocities'|| + (number of differing
+attachments): the decision-boundary state is exact (physics/world.py), so the true actions and strengths
+predict the observed next state exactly and beta only sets how sharply the rest are ruled out.
+
+With ``TableSettings(keep_predictions=True)`` the predicted next states themselves are kept as well
+(``Predictions``, from ``compute_tables_with_predictions``): continuous strengths interpolate them between
+the levels of a strength lattice (``flatland_ppl.gspi.continuous``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from flatland_ppl.agents.goals import personal_goals
+from flatland_ppl.agents.planner.hierarchical import PlannerConfig
+from flatland_ppl.agents.planner.mcts import MCTSConfig, TransitionCache, distinct_actions, search
+from flatland_ppl.agents.planner.potentials import Objective, Potential
+from flatland_ppl.errors import ModelError, SettingsError
+from flatland_ppl.physics import N_ACTIONS, SceneSpec, Simulator, WorldState
+from flatland_ppl.physics.stimulus import Stimulus
+from flatland_ppl.settings import Execution, SearchBudget
+
+
+@dataclass(frozen=True)
+class TableSettings:
+    """What the tables depend on besides the stimulus (part of the cache key): the strength levels, the
+    planner's search budget, the weight of velocities in the state distance, and whether the predicted next
+    states are kept too (continuous strengths)."""
+
+    strengths: tuple[float, ...] = (20.0, 30.0, 45.0)
+    budget: SearchBudget = SearchBudget()
+    velocity_weight: float = 0.1
+    keep_predictions: bool = False  # also keep the predicted next states (``Predictions``); off: as before
+
+    def __post_init__(self):
+        if not self.strengths or any(not f > 0 for f in self.strengths):
+            raise SettingsError(f"strength grid must be non-empty and positive, got {self.strengths}")
+        object.__setattr__(self, "strengths", tuple(float(f) for f in self.strengths))
+
+    @property
+    def stride(self) -> int:
+        return self.budget.stride
+
+    @property
+    def seed(self) -> int:
+        return self.budget.seed
+
+    def planner(self) -> PlannerConfig:
+        return PlannerConfig(mcts=MCTSConfig(simulations=self.budget.simulations, depth=self.budget.depth))
+
+    def cache_fields(self) -> dict:
+        """The settings as the cache key has always spelled them (so caches written before stay valid)."""
+        fields = {"strengths": list(self.strengths), "velocity_weight": self.velocity_weight,
+                  "stride": self.budget.stride, "n_simulations": self.budget.simulations,
+                  "max_depth": self.budget.depth, "seed": self.budget.seed}
+        if self.keep_predictions:  # left out when off: the keys of caches written before the option existed
+            fields["keep_predictions"] = True
+        return fields
+
+
+DEFAULT_LATTICE_LEVELS = 7
+
+
+def strength_lattice(strength_range: Sequence[float], levels: int = DEFAULT_LATTICE_LEVELS) -> tuple[float, ...]:
+    """``levels`` forces, geometric from lo to hi (both exactly included): the strengths of the tables of a
+    continuous-strength model file (``flatland_ppl.gspi.continuous``)."""
+    lo, hi = map(float, strength_range)
+    if levels < 2:
+        raise SettingsError(f"a strength lattice needs at least 2 levels, got {levels}")
+    if not 0 < lo < hi:
+        raise SettingsError(f"strength range needs 0 < lo < hi, got {strength_range}")
+    return tuple(float(f) for f in np.geomspace(lo, hi, levels))
+
+
+class Tables(NamedTuple):
+    """Host-side likelihood tables of one stimulus (T decision steps, F strengths, O objectives, G goals).
+
+    Agent axis m = 2 (agent i = slot 0, j = slot 1); for agent i, "own" goals are its personal goals and
+    "other" goals are j's personal goals, in ``personal_goals`` order.
+    """
+
+    distance: np.ndarray  # (T, 12, 12, F, F) d(observed s^{t+1}, predicted); log K_t = -beta * distance
+    action_values: np.ndarray  # (m, T, F, O, 12) the motion planner's Q(s^t, a) for objective o (pi^a = softmax)
+    delta_own: np.ndarray  # (m, T, F, O, G) change of R(s, g) for the agent's own goal g along o's best plan
+    delta_other: np.ndarray  # (m, T, F, O, G) change of R(s, g_j) for the other agent's goal g_j along it
+    own_objective: np.ndarray  # (m, G) objective index of pursuing own goal g
+    help_objective: np.ndarray  # (m, G) objective index of helping the other's goal g
+    hinder_objective: np.ndarray  # (m, G) objective index of hindering the other's goal g
+    steps: np.ndarray  # (T,) decision indices used
+    seconds: np.ndarray  # (T, 2) host seconds per step: physics predictions, planner queries
+
+
+class Predictions(NamedTuple):
+    """The predicted next states behind ``Tables.distance`` (n entities, m = 2 agents), and the observed ones."""
+
+    positions: np.ndarray  # (T, 12, 12, F, F, n, 2) s_hat^{t+1} positions for (a_i, a_j, f_i, f_j)
+    velocities: np.ndarray  # (T, 12, 12, F, F, n, 2)
+    attached: np.ndarray  # (T, 12, 12, F, F, m) int64
+    observed_positions: np.ndarray  # (T, n, 2) s^{t+1}
+    observed_velocities: np.ndarray  # (T, n, 2)
+    observed_attached: np.ndarray  # (T, m) int64
+
+
+class Needed(NamedTuple):
+    """Which parts of one step's tables to compute (F strengths, O objectives, G goals per agent); the rest are
+    left as ``Needed.FILL`` values (distance inf, action values and plan-value changes 0). Online SMC with
+    pruning (``flatland_ppl.gspi.online``) asks only for what the hypotheses still alive can read."""
+
+    entries: np.ndarray  # (2, F, O) bool: planner queries (agent, strength, objective)
+    pairs: np.ndarray  # (F, F) bool: physics predictions for strength pairs (f_i, f_j)
+    own_goals: np.ndarray  # (2, G) bool: goals g whose R(s, g) change is recorded along each plan (delta_own)
+    other_goals: np.ndarray  # (2, G) bool: the other agent's goals likewise (delta_other)
+
+    @staticmethod
+    def everything(n_strengths: int, n_objectives: int, n_goals: int) -> "Needed":
+        return Needed(np.ones((2, n_strengths, n_objectives), bool), np.ones((n_strengths, n_strengths), bool),
+                      np.ones((2, n_goals), bool), np.ones((2, n_goals), bool))
+
+    def complement(self) -> "Needed":
+        """What completes a step computed with ``self``: the missing queries and, for an agent whose plan-value
+        changes were recorded for only some goals, all its queries again; always with every goal."""
+        partial_goals = ~(self.own_goals.all(axis=1) & self.other_goals.all(axis=1))  # (2,)
+        entries = ~self.entries | partial_goals[:, None, None]
+        return Needed(entries, ~self.pairs, np.ones_like(self.own_goals), np.ones_like(self.other_goals))
+
+    def is_everything(self) -> bool:
+        return bool(self.entries.all() and self.pairs.all() and self.own_goals.all() and self.other_goals.all())
+
+    def fraction(self) -> float:
+        """The fraction of the step's planner queries asked for."""
+        return float(self.entries.mean())
+
+
+def objective_lists(scene: SceneSpec) -> list[list[Objective]]:
+    """Per agent: own goals, then the other's goals helped (deduplicated with own), then hindered."""
+    agents = scene.agent_indices
+    out = []
+    for i, me in enumerate(agents):
+        other = agents[1 - i]
+        objs = [Objective(g, me) for g in personal_goals(scene, me)]
+        for g in personal_goals(scene, other):
+            if all(o.goal != g or o.hinder for o in objs):
+                objs.append(Objective(g, other))
+        objs += [Objective(g, other, hinder=True) for g in personal_goals(scene, other)]
+        out.append(objs)
+    return out
+
+
+def objective_indices(scene: SceneSpec, objs: list[list[Objective]]):
+    agents = scene.agent_indices
+    own, helped, hindered = [], [], []
+    for i, me in enumerate(agents):
+        other = agents[1 - i]
+        index = {(o.goal, o.hinder): k for k, o in enumerate(objs[i])}
+        own.append([index[(g, False)] for g in personal_goals(scene, me)])
+        helped.append([index[(g, False)] for g in personal_goals(scene, other)])
+        hindered.append([index[(g, True)] for g in personal_goals(scene, other)])
+    return np.array(own), np.array(helped), np.array(hindered)
+
+
+def state_distance(a, b, velocity_weight: float) -> float:
+    return float(np.linalg.norm(a.positions - b.positions) + velocity_weight * np.linalg.norm(a.velocities - b.velocities)
+                 + np.sum(a.attached != b.attached))
+
+
+def _step_tables(args):
+    """All tables of one decision step t (run in a worker process); ``args = (stimulus, t, settings[, needed])``
+    with ``needed`` a :class:`Needed` (default: everything). Every entry is computed from its own seed, so an
+    entry does not depend on which others were asked for."""
+    stim, t, settings = args[:3]
+    needed = args[3] if len(args) > 3 else None
+    started = time.perf_counter()
+    scene = stim.scene
+    agents = scene.agent_indices
+    s_t, s_next = stim.decision_state(t), stim.decision_state(t + 1)
+    sim = Simulator(scene, stim.params)
+    F = len(settings.strengths)
+    objs = objective_lists(scene)
+    O = max(len(o) for o in objs)
+    G = len(personal_goals(scene, agents[0]))
+    if needed is None:
+        needed = Needed.everything(F, O, G)
+    # physics: one decision step from the observed state for every action pair and strength pair
+    sim.restore(s_t)
+    reps = [distinct_actions(sim, k) for k in range(2)]
+    dist = np.full((N_ACTIONS, N_ACTIONS, F, F), np.inf)
+    keep = settings.keep_predictions
+    if keep:
+        n, m = len(scene.entities), len(agents)
+        pred = (np.zeros((N_ACTIONS, N_ACTIONS, F, F, n, 2)), np.zeros((N_ACTIONS, N_ACTIONS, F, F, n, 2)),
+                np.full((N_ACTIONS, N_ACTIONS, F, F, m), -1, dtype=np.int64))
+    for x, fi in enumerate(settings.strengths):
+        for y, fj in enumerate(settings.strengths):
+            if not needed.pairs[x, y]:
+                continue
+            cache = {}
+            for ai in reps[0][0]:
+                for aj in reps[1][0]:
+                    sim.restore(s_t)
+                    sim.advance([ai, aj], [fi, fj])
+                    snap = sim.snapshot()
+                    cache[ai, aj] = state_distance(snap, s_next, settings.velocity_weight), snap
+            for a in range(N_ACTIONS):
+                for b in range(N_ACTIONS):
+                    d, snap = cache[reps[0][1][a], reps[1][1][b]]
+                    dist[a, b, x, y] = d
+                    if keep:
+                        pred[0][a, b, x, y], pred[1][a, b, x, y], pred[2][a, b, x, y] = (
+                            snap.positions, snap.velocities, snap.attached)
+    physics_seconds = time.perf_counter() - started
+    # the planner: every objective of every agent at every strength
+    config = settings.planner()
+    values = np.zeros((2, F, O, N_ACTIONS))
+    d_own = np.zeros((2, F, O, G))
+    d_other = np.zeros((2, F, O, G))
+    # a potential depends on the state, the actor and the objective, not the strength: build each once (its
+    # symbolic plan is most of a query's cost); one agent's own goals are the other's "other" goals, and a
+    # hindering objective needs the owner's own potential
+    cache: dict = {}
+
+    def potential(actor: int, obj: Objective) -> Potential:
+        if (actor, obj) not in cache:
+            owner = potential(obj.owner, Objective(obj.goal, obj.owner)) if obj.hinder else None
+            cache[actor, obj] = Potential(scene, actor, obj, s_t.positions, s_t.attached, owner_potential=owner)
+        return cache[actor, obj]
+
+    for i, me in enumerate(agents):
+        if not needed.entries[i].any():
+            continue
+        other = agents[1 - i]
+        own_goals = [g for g, want in zip(personal_goals(scene, me), needed.own_goals[i]) if want]
+        oth_goals = [g for g, want in zip(personal_goals(scene, other), needed.other_goals[i]) if want]
+        own_r = [potential(me, Objective(g, me)) for g in own_goals]
+        oth_r = [potential(other, Objective(g, other)) for g in oth_goals]
+        r0_own = np.array([r(s_t.positions, s_t.attached) for r in own_r])
+        r0_oth = np.array([r(s_t.positions, s_t.attached) for r in oth_r])
+        for x, f in enumerate(settings.strengths):
+            shared = TransitionCache(s_t, i, f)  # every objective's search explores the same physics
+            for k, obj in enumerate(objs[i]):
+                if not needed.entries[i, x, k]:
+                    continue
+                rng = np.random.default_rng(np.random.SeedSequence([settings.seed, t, i, x, k]))
+                res = search(sim, s_t, i, f, potential(me, obj), rng, config=config.mcts, shared=shared)
+                q = res.q.copy()
+                finite = np.isfinite(q)
+                q[~finite] = q[finite].min() - 1.0 if finite.any() else 0.0  # actions the search never tried
+                values[i, x, k] = q
+                end = res.best_state
+                d_own[i, x, k, needed.own_goals[i]] = np.array([r(end.positions, end.attached) for r in own_r]) - r0_own
+                d_other[i, x, k, needed.other_goals[i]] = (np.array([r(end.positions, end.attached) for r in oth_r])
+                                                           - r0_oth)
+    planner_seconds = time.perf_counter() - started - physics_seconds
+    observed = (s_next.positions, s_next.velocities, s_next.attached) if keep else None
+    return (t, dist, values, d_own, d_other, (physics_seconds, planner_seconds), (pred + observed if keep else None),
+            needed)
+
+
+def complete_step_tables(partial: tuple, rest: tuple) -> tuple:
+    """One step's tables from a result computed with some ``Needed`` and the result for its ``complement()``
+    (the planner and physics seconds are added): bit-identical to computing everything at once."""
+    a, b = partial[7], rest[7]
+    if partial[0] != rest[0] or not ((a.entries | b.entries).all() and (a.pairs | b.pairs).all()):
+        raise SettingsError(f"the tables of step {rest[0]} do not complete those of step {partial[0]}")
+    dist = np.where(a.pairs[None, None], partial[1], rest[1])
+    from_rest = b.entries[..., None]  # the rest recomputes, with every goal, whatever it was asked for
+    values, d_own, d_other = (np.where(from_rest, rest[k], partial[k]) for k in (2, 3, 4))
+    seconds = tuple(x + y for x, y in zip(partial[5], rest[5]))
+    return (partial[0], dist, values, d_own, d_other, seconds, None, Needed.everything(*a.entries.shape[1:],
+                                                                                         a.own_goals.shape[1]))
+
+
+def stack_step_tables(results: list, scene: SceneSpec) -> Tables:
+    """The Tables of several decision steps from ``_step_tables`` results, in the given order."""
+    own, helped, hindered = objective_indices(scene, objective_lists(scene))
+    return Tables(distance=np.stack([r[1] for r in results]), action_values=np.stack([r[2] for r in results], axis=1),
+                  delta_own=np.stack([r[3] for r in results], axis=1),
+                  delta_other=np.stack([r[4] for r in results], axis=1), own_objective=own, help_objective=helped,
+                  hinder_objective=hindered, steps=np.array([r[0] for r in results]),
+                  seconds=np.array([r[5] for r in results]))
+
+
+class Transition(NamedTuple):
+    """One observed decision step t: s^t -> s^{t+1} (what a streaming source delivers)."""
+
+    step: int
+    before: WorldState
+    after: WorldState
+
+
+class _TransitionView:
+    """What ``_step_tables`` reads of a stimulus, for one transition."""
+
+    def __init__(self, scene: SceneSpec, params, tr: Transition):
+        self.scene, self.params, self._states = scene, params, {tr.step: tr.before, tr.step + 1: tr.after}
+
+    def decision_state(self, d: int) -> WorldState:
+        return self._states[d]
+
+
+def transition_tables(args) -> tuple:
+    """``_step_tables`` of one transition ``(scene, params, transition, settings[, needed])`` (a worker-process
+    job that does not import JAX)."""
+    scene, params, tr, settings = args[:4]
+    return _step_tables((_TransitionView(scene, params, tr), tr.step, settings, *args[4:]))
+
+
+def tables_key(stim: Stimulus, settings: TableSettings) -> str:
+    h = hashlib.sha256()
+    for arr in stim.frames:
+        h.update(np.ascontiguousarray(arr).tobytes())
+    h.update(json.dumps({"settings": settings.cache_fields(), "scene": repr(stim.scene), "params": repr(stim.params)},
+                        sort_keys=True).encode())
+    return h.hexdigest()[:20]
+
+
+def compute_tables(stim: Stimulus, settings: TableSettings = TableSettings(),
+                   execution: Execution = Execution()) -> Tables:
+    """The likelihood tables of a two-agent stimulus, on ``execution.workers`` processes, cached on disk
+    under ``execution.cache_dir`` when it is given."""
+    return _compute(stim, settings, execution)[0]
+
+
+def compute_tables_with_predictions(stim: Stimulus, settings: TableSettings = TableSettings(),
+                                    execution: Execution = Execution()) -> tuple[Tables, Predictions]:
+    """``compute_tables`` that also keeps the predicted next states (``settings.keep_predictions`` is set)."""
+    if not settings.keep_predictions:
+        settings = replace(settings, keep_predictions=True)
+    return _compute(stim, settings, execution)
+
+
+_PREDICTION_PREFIX = "prediction_"
+
+
+def _compute(stim: Stimulus, settings: TableSettings, execution: Execution) -> tuple[Tables, Predictions | None]:
+    workers, cache_dir, progress = execution.workers, execution.cache_dir, execution.progress
+    if len(stim.scene.agent_indices) != 2:
+        raise ModelError(f"GSPI needs exactly 2 agents; the stimulus has {len(stim.scene.agent_indices)}")
+    if cache_dir is not None:
+        path = Path(cache_dir) / f"tables_{tables_key(stim, settings)}.npz"
+        if path.exists():
+            with np.load(path, allow_pickle=False) as data:
+                pred_keys = [_PREDICTION_PREFIX + k for k in Predictions._fields] if settings.keep_predictions else []
+                if set(Tables._fields) | set(pred_keys) <= set(data.files):  # else: an older layout, recompute
+                    tables = Tables(**{k: data[k] for k in Tables._fields})
+                    pred = Predictions(*(data[k] for k in pred_keys)) if pred_keys else None
+                    return tables, pred
+    steps = list(range(0, stim.n_decisions, settings.stride))
+    results = run_step_jobs([(stim, t, settings) for t in steps], workers=workers, desc="likelihood tables",
+                            progress=progress)
+    ordered = [results[t] for t in steps]
+    tables = stack_step_tables(ordered, stim.scene)
+    pred = None
+    if settings.keep_predictions:
+        pred = Predictions(*(np.stack([r[6][k] for r in ordered]) for k in range(len(Predictions._fields))))
+    if cache_dir is not None:
+        save_tables(path, tables, pred)
+    return tables, pred
+
+
+def run_step_jobs(jobs: list, *, workers: int | None, desc: str, progress: bool) -> dict[int, tuple]:
+    """``_step_tables`` of every job, on ``workers`` processes (default: every core), by decision step."""
+    from flatland_ppl.parallel import imap_progress
+
+    return {r[0]: r for r in imap_progress(_step_tables, jobs, workers=workers, desc=desc, unit="step",
+                                           progress=progress, chunksize=2)}
+
+
+def save_tables(path: Path, tables: Tables, predictions: Predictions | None = None) -> None:
+    """Write tables (and predictions) to the cache file ``path`` atomically."""
+    from flatland_ppl.physics.files import atomic_open
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    extra = {_PREDICTION_PREFIX + k: v for k, v in predictions._asdict().items()} if predictions is not None else {}
+    with atomic_open(path, "wb") as fh:  # a file object: numpy appends no suffix
+        np.savez_compressed(fh, **tables._asdict(), **extra)

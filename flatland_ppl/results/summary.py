@@ -1,0 +1,146 @@
+"""What GSPI reports per stimulus, from a posterior over the hypothesis grid (exact, or SMC particles).
+
+- each agent's 12 goal labels (the paper's Figure 4): P(personal goal g) = P(g_i = g, alpha_i = 0),
+  P(help) = P(alpha_i > 0), P(hinder) = P(alpha_i < 0); and the entropy of that distribution;
+- the relationship of the pair (Eq. 9) by the rule of ``flatland_ppl.vocabulary.pair_relationship``:
+  adversarial if either agent hinders, else friendly if either helps, else neutral;
+- the strength difference E[f_i - f_j] (Eq. 10) and P(stronger / same / weaker);
+- the filtered goal-label posterior after every decision step: which goal each agent is seen to pursue
+  over time (Eqs. 6-7, online form); and the log evidence.
+
+``summarise(run)`` reads any run of the GSPI wing (``ExactRun``, ``OnlineRun``); the continuous-strength
+runs are summarised by ``flatland_ppl.results.particles``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from flatland_ppl.gspi.labels import label_probs
+from flatland_ppl.vocabulary import COMPARISONS, RELATIONS, pair_relationship
+
+
+@dataclass(frozen=True)
+class GSPISummary:
+    agent_names: tuple[str, ...]
+    goal_labels: tuple[tuple[str, ...], ...]  # (m, 12) per-agent labels
+    goal_label_probs: np.ndarray  # (m, 12)
+    goal_entropy_bits: np.ndarray  # (m,)
+    relationship_probs: np.ndarray  # (3,) RELATIONS
+    strengths: tuple[float, ...]
+    strength_probs: np.ndarray  # (m, F)
+    strength_difference_mean: float  # E[f_0 - f_1]
+    strength_comparison_probs: np.ndarray  # (3,) COMPARISONS, agent 0 vs agent 1
+    log_evidence: float
+    timeline_times: np.ndarray  # (T,) seconds at the end of each used decision step
+    timeline_probs: np.ndarray  # (T, m, 12) filtered goal-label posterior
+    map_hypothesis: dict
+
+
+def summarise(run) -> GSPISummary:
+    """The summary of a grid run of the GSPI wing: an ``ExactRun`` (``flatland_ppl.gspi.run``) or an online
+    ``OnlineRun`` (``flatland_ppl.gspi.online``: the final particles, and the online timeline)."""
+    from flatland_ppl.gspi.online import OnlineRun
+    from flatland_ppl.gspi.run import ExactRun
+
+    if isinstance(run, ExactRun):
+        p = run.prepared
+        return summarise_grid(run.log_joint, run.step_log_likelihoods, strengths=p.model.strengths,
+                              alphas=p.model.alphas, agent_names=p.agent_names, goal_labels=p.goal_labels,
+                              times=run.times)
+    if isinstance(run, OnlineRun):
+        p = run.prepared
+        posts = np.asarray(run.smc.posteriors)
+        return summarise_posterior(posts[-1], log_evidence=float(run.smc.log_evidence[-1]),
+                                   timeline_probs=np.array([label_probs(q, p.model.alphas)[0] for q in posts]),
+                                   strengths=p.model.strengths, alphas=p.model.alphas, agent_names=p.agent_names,
+                                   goal_labels=p.goal_labels, times=run.times)
+    raise TypeError(f"summarise: expected an ExactRun or an OnlineRun, got {type(run).__name__} (continuous "
+                    "strengths: flatland_ppl.results.particles.summarise_particles)")
+
+
+def summarise_grid(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, alphas, agent_names, goal_labels,
+                   times: np.ndarray) -> GSPISummary:
+    """Summaries from the log joint over (g_i, f_i, alpha_i, g_j, f_j, alpha_j) and the per-step log-lik."""
+    log_ev = float(np.logaddexp.reduce(joint_grid.ravel()))
+    # filtered posterior after each step: prior x the likelihood of the steps so far
+    log_prior = joint_grid - step_ll.sum(axis=0)
+    cumulative = np.cumsum(step_ll, axis=0) + log_prior[None]
+    timeline = [label_probs(np.exp(c - np.logaddexp.reduce(c.ravel())), alphas)[0] for c in cumulative]
+    return summarise_posterior(np.exp(joint_grid - log_ev), log_evidence=log_ev, timeline_probs=np.array(timeline),
+                               strengths=strengths, alphas=alphas, agent_names=agent_names, goal_labels=goal_labels,
+                               times=times)
+
+
+def summarise_posterior(post: np.ndarray, *, log_evidence: float, timeline_probs: np.ndarray, strengths, alphas,
+                        agent_names, goal_labels, times: np.ndarray) -> GSPISummary:
+    """Summaries of a posterior grid (G, F, K, G, F, K) from any engine (enumeration, SMC particles)."""
+    probs, entropy = label_probs(post, alphas)
+    alphas_arr, f = np.asarray(alphas), np.asarray(strengths)
+    rel = np.zeros(3)
+    pa = post.sum(axis=(0, 1, 3, 4))  # (K_i, K_j)
+    for ki, ai in enumerate(alphas_arr):
+        for kj, aj in enumerate(alphas_arr):
+            rel[RELATIONS.index(pair_relationship(ai, aj))] += pa[ki, kj]
+    pf = post.sum(axis=(0, 2, 3, 5))  # (F_i, F_j)
+    diff = f[:, None] - f[None, :]
+    comparison = np.array([pf[diff > 0].sum(), pf[diff == 0].sum(), pf[diff < 0].sum()])
+    best = np.unravel_index(int(np.argmax(post)), post.shape)
+
+    def label(goal_index, alpha, agent):  # the 12-way label of an agent in the MAP cell
+        return "help" if alpha > 0 else "hinder" if alpha < 0 else goal_labels[agent][goal_index]
+
+    map_h = {"goal_labels": [label(best[0], alphas_arr[best[2]], 0), label(best[3], alphas_arr[best[5]], 1)],
+             "personal_goals": [goal_labels[0][best[0]], goal_labels[1][best[3]]],
+             "strengths": [float(f[best[1]]), float(f[best[4]])],
+             "alphas": [float(alphas_arr[best[2]]), float(alphas_arr[best[5]])], "probability": float(post[best])}
+    return GSPISummary(tuple(agent_names), tuple(tuple(g) for g in goal_labels), probs, entropy, rel, tuple(strengths),
+                       np.stack([post.sum(axis=(0, 2, 3, 4, 5)), post.sum(axis=(0, 1, 2, 3, 5))]),
+                       float((pf * diff).sum()), comparison, float(log_evidence), np.asarray(times),
+                       np.asarray(timeline_probs), map_h)
+
+
+def plain_language(s: GSPISummary) -> list[str]:
+    """One line per finding, e.g. "orange: goal 'ball → blue' p = .81"."""
+    lines = []
+    for k, name in enumerate(s.agent_names):
+        j = int(np.argmax(s.goal_label_probs[k]))
+        lines.append(f"{name}: goal '{s.goal_labels[k][j]}' p = {_p(s.goal_label_probs[k, j])} "
+                     f"(entropy {max(0.0, float(s.goal_entropy_bits[k])):.2f} bits)")
+    r = int(np.argmax(s.relationship_probs))
+    lines.append(f"{s.agent_names[0]}–{s.agent_names[1]}: {RELATIONS[r]} p = {_p(s.relationship_probs[r])}")
+    c = int(np.argmax(s.strength_comparison_probs))
+    word = {0: f"{s.agent_names[0]} stronger", 1: "equally strong", 2: f"{s.agent_names[1]} stronger"}[c]
+    lines.append(f"{word} p = {_p(s.strength_comparison_probs[c])}; "
+                 f"E[f_{s.agent_names[0]} - f_{s.agent_names[1]}] = {s.strength_difference_mean:+.1f}")
+    lines.append(f"log evidence = {s.log_evidence:.2f}")
+    return lines
+
+
+def _p(x: float) -> str:
+    return f"{x:.2f}".lstrip("0") if x < 1 else "1.00"
+
+
+def to_json(s: GSPISummary) -> dict:
+    """The documented machine-readable form (summary.json)."""
+    return {
+        "schema": "flatland-gspi-summary/1",
+        "log_evidence": s.log_evidence,
+        "agents": {
+            name: {
+                "goal_probs": dict(zip(s.goal_labels[k], map(float, s.goal_label_probs[k]))),
+                "map_goal": s.goal_labels[k][int(np.argmax(s.goal_label_probs[k]))],
+                "goal_entropy_bits": float(s.goal_entropy_bits[k]),
+                "strength_probs": {f"{f:g}": float(p) for f, p in zip(s.strengths, s.strength_probs[k])},
+            } for k, name in enumerate(s.agent_names)
+        },
+        "relationship": dict(zip(RELATIONS, map(float, s.relationship_probs))),
+        "strength": {"pair": list(s.agent_names), "expected_difference": s.strength_difference_mean,
+                     **{f"p_{c}": float(p) for c, p in zip(COMPARISONS, s.strength_comparison_probs)}},
+        "map_hypothesis": s.map_hypothesis,
+        "timeline": {"times": s.timeline_times.tolist(),
+                     "labels": {name: list(s.goal_labels[k]) for k, name in enumerate(s.agent_names)},
+                     "probs": {name: s.timeline_probs[:, k].tolist() for k, name in enumerate(s.agent_names)}},
+    }

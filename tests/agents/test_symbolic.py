@@ -1,0 +1,94 @@
+"""The symbolic planner's sub-goal sequences on hand-made problems."""
+
+from flatland_ppl.agents.planner.symbolic import Problem, SubGoal, astar, unit_cost
+
+AGENT, OTHER, BALL = 0, 1, 2
+ENTS = (0, 1, 2)
+
+
+def ops(plan):
+    return [(s.op, s.entity, s.landmark, s.target) for s in plan]
+
+
+def test_object_to_landmark_reach_grab_carry_release():
+    p = Problem(AGENT, frozenset(), goal=frozenset({("on", BALL, 2)}), forbidden=frozenset({("held", AGENT, BALL)}),
+                movable=(BALL,), entities=ENTS)
+    assert ops(astar(p, unit_cost)) == [("reach", BALL, -1, -1), ("grab", BALL, -1, -1), ("carry", BALL, 2, -1),
+                                        ("release", BALL, -1, -1)]
+
+
+def test_already_holding_skips_to_carry():
+    p = Problem(AGENT, frozenset({("near", AGENT, BALL), ("held", AGENT, BALL)}), goal=frozenset({("on", BALL, 0)}),
+                movable=(BALL,), entities=ENTS)
+    assert ops(astar(p, unit_cost)) == [("carry", BALL, 0, -1)]
+
+
+def test_go_to_landmark_releases_first():
+    p = Problem(AGENT, frozenset({("near", AGENT, BALL), ("held", AGENT, BALL)}), goal=frozenset({("on", AGENT, 3)}),
+                forbidden=frozenset({("held", AGENT, BALL)}), movable=(BALL,), entities=ENTS)
+    assert ops(astar(p, unit_cost)) == [("release", BALL, -1, -1), ("go", -1, 3, -1)]
+
+
+def test_satisfied_goal_gives_empty_plan():
+    p = Problem(AGENT, frozenset({("on", AGENT, 1)}), goal=frozenset({("on", AGENT, 1)}), entities=ENTS)
+    assert astar(p, unit_cost) == []
+
+
+def test_touch_goal_is_one_reach():
+    p = Problem(AGENT, frozenset(), goal=frozenset({("near", AGENT, OTHER)}), entities=ENTS)
+    assert ops(astar(p, unit_cost)) == [("reach", OTHER, -1, -1)]
+
+
+def test_help_other_to_landmark_by_dragging_it():
+    p = Problem(AGENT, frozenset(), goal=frozenset({("on", OTHER, 1)}), movable=(BALL, OTHER), entities=ENTS)
+    assert ops(astar(p, unit_cost)) == [("reach", OTHER, -1, -1), ("grab", OTHER, -1, -1), ("carry", OTHER, 1, -1)]
+
+
+def test_bring_object_to_other_agent():
+    p = Problem(AGENT, frozenset(), goal=frozenset({("near", BALL, OTHER)}), movable=(BALL,), entities=ENTS)
+    assert ops(astar(p, unit_cost)) == [("reach", BALL, -1, -1), ("grab", BALL, -1, -1), ("bring", BALL, -1, OTHER)]
+
+
+def test_hinder_block_is_cheapest_when_costs_say_so():
+    goal = frozenset({("blocked", OTHER, 2)})
+    p = Problem(AGENT, frozenset(), goal=goal, movable=(BALL,), entities=ENTS, hinder=True)
+    assert ops(astar(p, unit_cost)) == [("block", OTHER, 2, -1)]
+
+
+def test_hinder_take_object_away_costs_decide():
+    """Two ways to hinder 'ball on blue': take the ball away (needs reach+grab) or push it (needs reach)."""
+    p = Problem(AGENT, frozenset(), goal=frozenset({("away", BALL, 2)}), movable=(BALL,), entities=ENTS, hinder=True)
+    assert ops(astar(p, unit_cost)) == [("reach", BALL, -1, -1), ("push_away", BALL, 2, -1)]
+
+    def pushing_is_hard(op: SubGoal, facts):
+        return 10.0 if op.op == "push_away" else 1.0
+
+    assert ops(astar(p, pushing_is_hard)) == [("reach", BALL, -1, -1), ("grab", BALL, -1, -1),
+                                              ("take_away", BALL, 2, -1)]
+
+
+def test_unreachable_returns_none():
+    p = Problem(AGENT, frozenset(), goal=frozenset({("on", BALL, 0)}), movable=(), entities=ENTS)
+    assert astar(p, unit_cost) is None
+
+
+def test_memoised_successors_are_the_successors_and_plans_do_not_depend_on_the_memo():
+    from flatland_ppl.agents.goals import Goal
+    from flatland_ppl.agents.planner import symbolic
+    from flatland_ppl.agents.planner.potentials import plan_for
+    from flatland_ppl.physics import make_scene, reset
+
+    scene = make_scene("empty", positions=((6.0, 10.0), (14.0, 10.0), (10.0, 4.0)))
+    state = reset(scene)
+    goal = Goal("on", 2, landmark=1)
+    symbolic._SUCCESSORS.clear()
+    cold = plan_for(scene, 0, goal, state.positions, state.attached)
+    assert symbolic._SUCCESSORS  # filled
+    warm = plan_for(scene, 0, goal, state.positions, state.attached)
+    assert cold == warm and cold
+    for (context, facts), cached in list(symbolic._SUCCESSORS.items())[:20]:
+        actor, entities, movable, n_landmarks, hinder_goal = context
+        assert hinder_goal is None
+        problem = symbolic.Problem(actor, facts, goal=frozenset(), movable=movable, n_landmarks=n_landmarks,
+                                   entities=entities)
+        assert cached == tuple(symbolic.successors(problem, facts))

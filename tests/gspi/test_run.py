@@ -1,0 +1,87 @@
+"""Exact GSPI on a real stimulus: enumeration against brute force on planner-and-physics tables, and the
+prologue (``prepare``) every method shares."""
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from flatland_ppl.errors import ModelError, SettingsError
+from flatland_ppl.gspi.model_file import load_model_file
+from flatland_ppl.gspi.prepare import prepare, site_names
+from flatland_ppl.gspi.run import prior_grid, run_exact
+from flatland_ppl.inference import brute_force, enumerate_model
+from flatland_ppl.physics import DEFAULT_ENTITIES, default_scene, make_scene
+from flatland_ppl.settings import Execution, Observer, SearchBudget
+
+SMALL_MODEL = textwrap.dedent('''
+    import jax.numpy as jnp
+    import numpyro
+    import numpyro.distributions as dist
+
+    STRENGTHS = (20.0, 30.0, 45.0)
+    ALPHAS = (0.0, 1.0)
+    E = {"enumerate": "parallel"}
+
+    def model(likelihood):
+        g, f, a = [], [], []
+        for name in likelihood.agent_names:
+            g.append(numpyro.sample(f"goal_{name}", dist.Categorical(logits=jnp.arange(likelihood.n_goals) / 5.0),
+                                    infer=E))
+            f.append(numpyro.sample(f"strength_{name}", dist.Categorical(probs=jnp.array([0.3, 0.3, 0.4])), infer=E))
+            a.append(numpyro.sample(f"alpha_{name}", dist.Categorical(probs=jnp.array([0.6, 0.4])), infer=E))
+        numpyro.factor("trajectory", likelihood(g, f, a))
+    ''')
+BUDGET = SearchBudget(simulations=6, depth=2)
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    path = tmp_path_factory.mktemp("model") / "small.py"
+    path.write_text(SMALL_MODEL)
+    return load_model_file(path)
+
+
+def test_enumeration_matches_brute_force_on_a_real_stimulus(small, tiny_stimulus, tiny_tables):
+    """Enumeration against a loop over every hypothesis, with tables computed by the planner and physics."""
+    prepared = prepare(tiny_stimulus.scene, small)
+    lik = prepared.likelihood(lambda: tiny_tables)
+    exact, brute = enumerate_model(small.model, lik), brute_force(small.model, lik)
+    np.testing.assert_allclose(exact.log_joint, brute.log_joint, rtol=1e-12, atol=1e-9)
+    assert exact.log_evidence == pytest.approx(brute.log_evidence, rel=1e-12)
+
+
+def test_run_exact_is_the_enumeration_in_gspi_axis_order(small, tiny_stimulus, tiny_tables, tmp_path):
+    run = run_exact(tiny_stimulus, small, budget=BUDGET, execution=Execution(workers=1, progress=False))
+    for field in tiny_tables._fields:
+        if field != "seconds":
+            assert np.array_equal(getattr(run.tables, field), getattr(tiny_tables, field)), field
+    assert run.log_joint.shape == (10, 3, 2, 10, 3, 2)
+    np.testing.assert_allclose(run.step_log_likelihoods.sum(axis=0) + prior_grid(run.prepared), run.log_joint,
+                               rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(np.exp(run.log_prior).sum(), 1.0, rtol=1e-12)
+    assert run.times.tolist() == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+
+
+def test_prepare_names_agents_labels_and_settles_the_observer(small):
+    scene = default_scene()
+    prepared = prepare(scene, small, observer={"beta": 5.0, "lapse": None})
+    assert prepared.agent_names == ("orange", "purple")
+    assert prepared.site_names == site_names(prepared.agent_names) == [
+        "goal_orange", "strength_orange", "alpha_orange", "goal_purple", "strength_purple", "alpha_purple"]
+    assert prepared.observer == Observer(beta=5.0) and prepared.n_goals == 10
+    assert prepared.goal_labels[0][-2:] == ("help", "hinder") and len(prepared.goal_labels[0]) == 12
+    assert prepare(scene, small, observer=Observer(lapse=0.2)).observer == Observer(lapse=0.2)
+    assert prepared.tables.strengths == (20.0, 30.0, 45.0) and prepared.tables.budget == SearchBudget()
+    continuous = prepare(scene, "models/gspi_continuous.py", lattice_levels=3)
+    assert continuous.tables.strengths == pytest.approx((15.0, 30.0, 60.0)) and continuous.tables.keep_predictions
+
+
+def test_prepare_refuses_what_gspi_cannot_read(small):
+    one_agent = make_scene("empty", [(5.0, 5.0), (15.0, 15.0)], [1.0, 1.0], entities=DEFAULT_ENTITIES[1:])
+    with pytest.raises(ModelError, match="GSPI needs exactly 2 agents; the scene has 1"):
+        prepare(one_agent, small)
+    with pytest.raises(SettingsError, match="unknown setting"):
+        prepare(default_scene(), small, observer={"temperature": 1.0})
+    with pytest.raises(SettingsError, match=r"lapse = 1.0 must be in \[0, 1\)"):
+        prepare(default_scene(), small, observer={"lapse": 1.0})

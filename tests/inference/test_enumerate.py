@@ -1,0 +1,69 @@
+"""Exact enumeration against brute force (a loop over every hypothesis with ``log_density``), on a plain NumPyro
+model that knows nothing of Flatland, and its one-line errors."""
+
+import jax.numpy as jnp
+import numpy as np
+import numpyro
+import numpyro.distributions as dist
+import pytest
+
+from flatland_ppl.inference import EnumerationError, brute_force, enumerate_given, enumerate_model
+
+E = {"enumerate": "parallel"}
+
+
+def chain(scores):
+    """A three-site model with a conditional prior and a factor over all sites."""
+    a = numpyro.sample("a", dist.Categorical(probs=jnp.array([0.2, 0.5, 0.3])), infer=E)
+    b = numpyro.sample("b", dist.Categorical(probs=jnp.array([[0.9, 0.1], [0.4, 0.6], [0.5, 0.5]])[a]), infer=E)
+    c = numpyro.sample("c", dist.Bernoulli(0.3), infer=E)
+    numpyro.factor("data", scores[a, b, c.astype(jnp.int32)])
+
+
+def test_enumeration_matches_brute_force():
+    scores = jnp.asarray(np.random.default_rng(0).normal(size=(3, 2, 2)))
+    exact, brute = enumerate_model(chain, scores), brute_force(chain, scores)
+    assert exact.sites == brute.sites == ("a", "b", "c")
+    np.testing.assert_allclose(exact.log_joint, brute.log_joint, rtol=1e-12, atol=1e-12)
+    assert exact.log_evidence == pytest.approx(brute.log_evidence, rel=1e-12)
+    assert exact.posterior.sum() == pytest.approx(1.0)
+    # by hand: p(a, b, c, x) = p(a) p(b | a) p(c) exp(score)
+    pa, pb, pc = np.array([0.2, 0.5, 0.3]), np.array([[0.9, 0.1], [0.4, 0.6], [0.5, 0.5]]), np.array([0.7, 0.3])
+    hand = np.log(pa[:, None, None] * pb[:, :, None] * pc[None, None, :]) + np.asarray(scores)
+    np.testing.assert_allclose(exact.log_joint, hand, rtol=1e-12)
+    np.testing.assert_allclose(exact.marginal("a"), np.exp(hand).sum(axis=(1, 2)) / np.exp(hand).sum(), rtol=1e-12)
+
+
+def test_given_continuous_sites_share_one_particle_axis():
+    def model(_):
+        f = numpyro.sample("f", dist.Normal(0.0, 1.0))
+        z = numpyro.sample("z", dist.Categorical(probs=jnp.array([0.25, 0.75])), infer=E)
+        numpyro.factor("data", -((f - z) ** 2))
+
+    values = np.array([-1.0, 0.0, 2.0])
+    cond = enumerate_given(model, {"f": values}, None)
+    assert cond.log_joint.shape == (3, 2)
+    normal = -0.5 * values ** 2 - 0.5 * np.log(2 * np.pi)
+    hand = normal[:, None] + np.log([0.25, 0.75])[None, :] - (values[:, None] - np.arange(2)[None, :]) ** 2
+    np.testing.assert_allclose(cond.log_joint, hand, rtol=1e-12)
+    np.testing.assert_allclose(cond.log_given, normal, rtol=1e-12)
+
+
+@pytest.mark.parametrize("body, message", [
+    (lambda: numpyro.sample("x", dist.Normal(0.0, 1.0), infer=E), "is not discrete"),
+    (lambda: numpyro.sample("x", dist.Categorical(probs=jnp.ones(3) / 3)), "not marked for enumeration"),
+    (lambda: numpyro.sample("x", dist.Categorical(probs=jnp.ones((2, 3)) / 3), infer=E), "batch shape"),
+    (lambda: numpyro.factor("only", 0.0), "no latent sample sites"),
+])
+def test_models_that_cannot_be_enumerated_are_refused(body, message):
+    with pytest.raises(EnumerationError, match=message):
+        enumerate_model(lambda: body())
+
+
+def test_a_model_ruling_out_everything_is_refused():
+    def model():
+        numpyro.sample("x", dist.Categorical(probs=jnp.ones(2) / 2), infer=E)
+        numpyro.factor("never", -jnp.inf)
+
+    with pytest.raises(EnumerationError, match="zero probability"):
+        enumerate_model(model)
