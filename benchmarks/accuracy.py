@@ -26,6 +26,7 @@ from flatland_ppl.gspi.run import run_exact
 from flatland_ppl.physics.stimulus import load_stimulus
 from flatland_ppl.results.summary import RELATIONS, summarise, to_json
 from flatland_ppl.settings import Execution, SearchBudget
+from flatland_ppl.vocabulary import choice_credit
 
 HERE = Path(__file__).parent
 
@@ -42,7 +43,7 @@ def main(args):
             continue
         stim = load_stimulus(stim_dir / f"stim_{i:05d}.npz")
         t = time.perf_counter()
-        summary = summarise(run_exact(stim, observer={"beta": args.beta},
+        summary = summarise(run_exact(stim, args.model, observer={"beta": args.beta} if args.beta is not None else None,
                                       budget=SearchBudget(simulations=args.simulations, depth=args.depth,
                                                           stride=args.stride),
                                       execution=Execution(workers=args.workers, cache_dir=root / "cache",
@@ -67,16 +68,16 @@ def main(args):
             true = truth["outcomes"]["goal_labels"][k]
             goal_p += list(p)
             goal_t += [float(label == true) for label in labels]
-            goal_hit.append(labels[int(np.argmax(p))] == true)
+            goal_hit.append(choice_credit(p, labels.index(true)))  # a tie of k labels counts 1/k
         p = np.array([r["relationship"][c] for c in RELATIONS])
         rel_p += list(p)
         rel_t += [float(c == truth["relationship"]) for c in RELATIONS]
-        rel_hit.append(RELATIONS[int(np.argmax(p))] == truth["relationship"])
+        rel_hit.append(choice_credit(p, RELATIONS.index(truth["relationship"])))
         d = truth["strengths"][0] - truth["strengths"][1]
         diff_e.append(r["strength"]["expected_difference"])
         diff_t.append(d)
         probs = [r["strength"]["p_stronger"], r["strength"]["p_same"], r["strength"]["p_weaker"]]
-        cmp_hit.append(int(np.argmax(probs)) == (0 if d > 0 else 1 if d == 0 else 2))
+        cmp_hit.append(choice_credit(probs, 0 if d > 0 else 1 if d == 0 else 2))
     result = {
         "n_stimuli": args.n,
         "goal_correlation": float(np.corrcoef(goal_p, goal_t)[0, 1]),
@@ -88,7 +89,7 @@ def main(args):
         "paper_humans_vs_ground_truth": {"goal": 0.73, "relation": 0.77, "strength": 0.71},
         "seconds_per_stimulus_mean": float(np.mean([r["seconds"] for r in rows])),
         "settings": {"beta": args.beta, "simulations": args.simulations, "depth": args.depth, "stride": args.stride,
-                     "model": "models/gspi.py"},
+                     "model": args.model},
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "command": f"benchmarks/accuracy.py --n {args.n} --workers {args.workers} --stride {args.stride}",
     }
@@ -100,7 +101,8 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=30)
     parser.add_argument("--workers", type=int, default=os.cpu_count())
-    parser.add_argument("--beta", type=float, default=20.0)
+    parser.add_argument("--beta", type=float, default=None, help="fix beta (default: the model file's)")
+    parser.add_argument("--model", default="models/gspi.py", help="model file (default: the paper's)")
     parser.add_argument("--simulations", type=int, default=48)
     parser.add_argument("--depth", type=int, default=4)
     parser.add_argument("--stride", type=int, default=1)

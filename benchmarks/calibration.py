@@ -55,7 +55,7 @@ def run_one(job) -> tuple[int, float]:
                                simulations=settings["simulations"], depth=settings["depth"])
     simulated = time.perf_counter()
     rngs = streams(settings["seed"], index)
-    run = run_exact(stim, mf, observer={"beta": settings["beta"]},
+    run = run_exact(stim, mf, observer={"beta": settings["beta"]} if settings["beta"] is not None else None,
                     budget=SearchBudget(simulations=settings["simulations"], depth=settings["depth"],
                                         stride=settings["stride"], seed=rngs["inference"]),
                     execution=Execution(workers=1, progress=False))
@@ -121,14 +121,24 @@ def main(args):
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "command": f"benchmarks/calibration.py --n {args.n} --seed {args.seed} --duration {args.duration} "
                    f"--simulations {args.simulations} --depth {args.depth} --stride {args.stride} "
-                   f"--workers {args.workers}",
+                   f"--workers {args.workers} --model {_relative(Path(args.model))}"
+                   + (f" --beta {args.beta}" if args.beta is not None else ""),
     }
-    save_result("calibration", result)
+    if args.issue:
+        result["issue"] = args.issue
+    save_result(args.result_name or result_name(args.model), result)
     for name in names:
         t = tests[name]
         print(f"{name:24s} KS p = {t['ks_p']:.3f}  chi2 p = {t['chi2_p']:.3f}  pot_c p = {t['pot_c_p']:.3f}")
     print(f"Bonferroni threshold {threshold:.4f}; rejected: {result['rejected_at_bonferroni_0.05'] or 'none'}; "
           f"{seconds['total']:.1f} s per stimulus; figure {figure}")
+
+
+def result_name(model) -> str:
+    """benchmarks/results/<name>.json of a model file: calibration.json for the paper's models/gspi.py,
+    calibration_robust.json for models/gspi_robust.py, and so on."""
+    stem = Path(model).stem
+    return "calibration" if stem == "gspi" else f"calibration_{stem.removeprefix('gspi_')}"
 
 
 def _counts(values) -> dict:
@@ -151,8 +161,12 @@ if __name__ == "__main__":
     parser.add_argument("--simulations", type=int, default=16, help="MCTS simulations (agents and observer)")
     parser.add_argument("--depth", type=int, default=3, help="MCTS depth (agents and observer)")
     parser.add_argument("--stride", type=int, default=1)
-    parser.add_argument("--beta", type=float, default=20.0)
-    parser.add_argument("--model", default=str(DEFAULT_MODEL), help="model file (default models/gspi.py)")
+    parser.add_argument("--beta", type=float, default=None, help="fix beta (default: the model file's)")
+    parser.add_argument("--model", default=str(DEFAULT_MODEL), help="model file (default: the default model file)")
+    parser.add_argument("--result-name", default=None,
+                        help="benchmarks/results/<name>.json (default: calibration for models/gspi.py, "
+                             "calibration_<x> for models/gspi_<x>.py)")
+    parser.add_argument("--issue", default=None, help="the issue the run answers, for the report's heading")
     parser.add_argument("--workers", type=int, default=os.cpu_count(), help="stimuli in parallel")
     parser.add_argument("--results-dir", default=str(HERE / "work" / "calibration"))
     parser.add_argument("--figure", default=str(ROOT / "docs" / "results" / "calibration_ecdf_pit.png"))

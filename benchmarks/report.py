@@ -204,7 +204,7 @@ def section_paper(r):
 def section_calibration(r):
     if not r:
         return []
-    rows = ["## Simulation-based calibration of GSPI (issue #6)", "",
+    rows = [f"## Simulation-based calibration of GSPI ({r.get('issue', 'issue #6')})", "",
             f"`{r['command']}` on {r['machine']}: {r['n_stimuli']} stimuli simulated from the prior of "
             f"`{r['settings']['model']}` (agents acting with the observer's own planner settings), randomised PIT of "
             f"the truth under each posterior. Figure: [{r['figure']}](../{r['figure']}).", "",
@@ -217,6 +217,61 @@ def section_calibration(r):
     rows += ["", f"Rejected as non-uniform at 0.05 after Bonferroni over all tests (p < {r['bonferroni_threshold']:.4f}): "
              + (", ".join(rejected) if rejected else "none") + f". Mean {fmt(r['seconds_per_stimulus_mean'], 1)} s "
              "per stimulus.", ""]
+    return rows
+
+
+def section_grid_speed(r):
+    if not r:
+        return []
+    rows = ["## The cost of the enlarged grid (issue #12)", "",
+            f"`{r['command']}` on {r['machine']}: `flatland infer {r['stimulus']} --model M --quiet` as a whole "
+            f"process, {r['repeat']} runs each from scratch (the likelihood tables computed afresh: the same work for "
+            "both), then the parts that differ on tables computed once.", "",
+            "| model file | hypotheses | whole run (median s) | enumeration (s) | summary (s) |", "|---|---|---|---|---|"]
+    for name, path in r["models"].items():
+        p = r["parts"][name]
+        rows.append(f"| {name} (`{path}`) | {p['hypotheses']:,} | {fmt(r['median_seconds'][name], 1)} | "
+                    f"{fmt(p['enumeration_seconds'])} | {fmt(p['summary_seconds'])} |")
+    rows += ["", f"Ratio default / paper: **{fmt(r['ratio'])}** (target ≤ {r['target_ratio']}).", ""]
+    return rows
+
+
+def section_robustness(r):
+    if not r:
+        return []
+    rows = ["## GSPI on motion it did not generate (issue #12)", "",
+            f"`{r['command']}` on {r['machine']}: {r['n']} stimuli per condition (seed {r['seed']}, which chose no "
+            "setting), the same scenes and minds in every condition, the stimulus files keeping the nominal physics. "
+            "Accuracy: the most probable answer, a tie of k answers within 0.001 counting 1/k; r: Table 1's "
+            "correlation with the truth; P(truth): the mean posterior probability of the truth; confident errors: "
+            f"judgements (two goals, the relationship, the strength comparison per stimulus) giving the truth less "
+            f"than {r['confident_threshold']}. Figure: [docs/results/robustness.png](../docs/results/robustness.png).",
+            "", "| condition | model file | goal acc | relation acc | strength acc | goal r | relation r | strength r "
+            "| P(truth) | confident errors |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for condition, models in r["conditions"].items():
+        for name, m in models.items():
+            rows.append(f"| {condition} | {name} (`{r['models'][name]}`) | {fmt(m['goal_accuracy'])} | "
+                        f"{fmt(m['relation_accuracy'])} | {fmt(m['strength_accuracy'])} | {fmt(m['goal_r'])} | "
+                        f"{fmt(m['relation_r'])} | {fmt(m['strength_r'])} | {fmt(m['mean_p_truth'])} | "
+                        f"{fmt(m['confident_errors'], 3)} |")
+    for condition, models in r.get("ideal", {}).items():
+        for name, m in models.items():
+            rows.append(f"| {condition} | *{name}* (`{r['ideal_models'][condition][name]}`) | "
+                        f"{fmt(m['goal_accuracy'])} | {fmt(m['relation_accuracy'])} | {fmt(m['strength_accuracy'])} | "
+                        f"{fmt(m['goal_r'])} | {fmt(m['relation_r'])} | {fmt(m['strength_r'])} | "
+                        f"{fmt(m['mean_p_truth'])} | {fmt(m['confident_errors'], 3)} |")
+    if r.get("ideal"):
+        rows += ["", "The *ideal observer* is told the condition's truth (the agents' noise) instead of inferring it: "
+                 "the ceiling of what that motion shows."]
+    rows += ["", "Conditions: " + "; ".join(
+        f"{c}: " + (", ".join(f"{k} {v:g}" for k, v in m.items() if v is not None and v != {"mass_spread": 0,
+                    "drag_scale": 1, "friction_scale": 1, "force_scale": 1, "position_noise": 0,
+                    "timing_jitter": 0}.get(k)) or "the generator's defaults")
+        for c, m in r["mismatches"].items()) + ".", ""]
+    if r.get("checks"):
+        rows += ["Issue #12's targets for the default model file:", "", "| target | measured | met |", "|---|---|---|"]
+        rows += [f"| {c['check']} | {fmt(c['value'], 3)} | {'yes' if c['met'] else '**no**'} |" for c in r["checks"]]
+        rows.append("")
     return rows
 
 
@@ -233,6 +288,9 @@ def main():
     lines += section_continuous(load("continuous_speed.json"))
     lines += section_paper(load("paper_comparison.json"))
     lines += section_calibration(load("calibration.json"))
+    lines += section_robustness(load("robustness.json"))
+    lines += section_grid_speed(load("grid_speed.json"))
+    lines += section_calibration(load("calibration_robust.json"))
     (HERE / "RESULTS.md").write_text("\n".join(lines))
     print(f"wrote {HERE / 'RESULTS.md'}")
 

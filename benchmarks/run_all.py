@@ -15,7 +15,11 @@ COMMANDS = [
     ["pruning.py", "--n", "30"],
     ["bench_continuous.py"],
     ["paper_comparison.py"],
-    ["calibration.py", "--n", "100"],
+    ["calibration.py", "--n", "100", "--model", "models/gspi.py"],
+    ["robustness.py", "--n", "30", "--seed", "2027"],
+    ["bench_grid.py", "--repeat", "3"],
+    ["calibration.py", "--n", "100", "--model", "models/gspi_robust.py", "--issue", "issue #12",
+     "--results-dir", "benchmarks/work/calibration_robust", "--figure", "docs/results/calibration_robust_ecdf_pit.png"],
 ]
 
 for cmd in COMMANDS:

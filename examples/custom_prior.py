@@ -11,7 +11,9 @@ import argparse
 from pathlib import Path
 
 import flatland_ppl as fl
-from flatland_ppl.gspi.model_file import DEFAULT_MODEL
+from flatland_ppl.gspi.model_file import ROOT_MODELS
+
+PAPER_MODEL = ROOT_MODELS / "gspi.py"  # the paper's uniform priors
 from flatland_ppl.vocabulary import RELATIONS
 
 RARE_HINDERING = '''
@@ -31,14 +33,14 @@ def model(likelihood):
 def main(args):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    source = DEFAULT_MODEL.read_text()
+    source = PAPER_MODEL.read_text()
     custom = out / "rare_hindering.py"
     custom.write_text(source[:source.index("def model(")] + RARE_HINDERING.lstrip())
     stim = fl.demo_stimulus(duration=args.duration, simulations=args.simulations)
     budget = fl.SearchBudget(simulations=args.simulations, depth=args.depth)
     execution = fl.Execution(workers=args.workers, cache_dir=out / "cache", progress=False)
     print("truth:", ", ".join(stim.ground_truth["outcomes"]["goal_labels"]), "|", stim.ground_truth["relationship"])
-    for model in (DEFAULT_MODEL, custom):
+    for model in (PAPER_MODEL, custom):
         summary = fl.summarise(fl.run_exact(stim, model, budget=budget, execution=execution))
         rel = ", ".join(f"{r} {p:.2f}" for r, p in zip(RELATIONS, summary.relationship_probs))
         hinder = summary.goal_label_probs[:, -1]

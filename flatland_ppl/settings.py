@@ -23,18 +23,30 @@ OBSERVER_RANGES = {  # field: (whether a value is allowed, the allowed range in 
     "lapse": (lambda v: 0 <= v < 1, "in [0, 1)"),
     "objective_temperature": (lambda v: v > 0, "> 0"),
     "own_weight_when_social": (lambda v: v >= 0, ">= 0"),
+    "outlier": (lambda v: 0 < v < 1, "in (0, 1)"),
+    "broad_beta": (lambda v: v > 0, "> 0"),
+    "force_scale": (lambda v: v > 0, "> 0"),
 }
+KERNELS = ("exponential", "laplace", "mixture")
 
 
 @dataclass(frozen=True)
 class Observer:
     """The observer's model of the agents' noise and of the physics (defaults: the paper's set-up here).
 
-    - ``beta``: sharpness of the physics kernel K = exp(-beta d) (Eq. 5), per unit of state distance;
+    - ``beta``: sharpness of the physics kernel (Eq. 5), per unit of state distance d;
+    - ``kernel``: its shape. ``"exponential"`` is the paper's K = exp(-beta d). ``"laplace"`` is the same
+      kernel as a density over the observed state, K = beta^D exp(-beta d) with D the state's dimensions, so
+      that beta itself can be inferred (a latent ``beta`` site needs a normalised kernel). ``"mixture"``
+      adds a broad component for transitions the physics cannot explain, K = (1 - outlier) beta^D
+      exp(-beta d) + outlier broad_beta^D exp(-broad_beta d): heavier tails (``outlier``, ``broad_beta``);
     - ``action_temperature``, ``lapse``: pi^a(a | o) = (1 - lapse) softmax(Q / action_temperature) + lapse / 12;
     - ``objective_temperature``: the softmax over plan values that picks an objective (pi^o, Eq. 3);
     - ``own_weight_when_social``: the weight of a social agent's own goal in Eq. 1 (0: it only helps or
-      hinders).
+      hinders);
+    - ``force_scale``: how much harder the world pushes than the strength levels say (the observer's physics
+      engine and the motion's may measure force differently): the predicted effect of every push is scaled
+      by it, linearly, which is exact for free bodies under linear drag (``gspi.contraction``).
     """
 
     beta: float = 20.0
@@ -42,8 +54,14 @@ class Observer:
     lapse: float = 0.05
     objective_temperature: float = 0.05
     own_weight_when_social: float = 0.0
+    kernel: str = "exponential"
+    outlier: float = 0.05
+    broad_beta: float = 2.0
+    force_scale: float = 1.0
 
     def __post_init__(self):
+        if self.kernel not in KERNELS:
+            raise SettingsError(f"observer: kernel must be one of {', '.join(KERNELS)}, got {self.kernel!r}")
         for name, (ok, allowed) in OBSERVER_RANGES.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -58,6 +76,11 @@ class Observer:
         if unknown:
             raise SettingsError(f"observer: unknown setting(s) {', '.join(unknown)}")
         return replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+    @property
+    def normalised(self) -> bool:
+        """Whether the kernel is a density over the observed state (so that beta can be a latent site)."""
+        return self.kernel != "exponential"
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -108,4 +131,4 @@ class Execution:
             object.__setattr__(self, "cache_dir", Path(self.cache_dir))
 
 
-__all__ = ["Execution", "OBSERVER_RANGES", "Observer", "SearchBudget"]
+__all__ = ["Execution", "KERNELS", "OBSERVER_RANGES", "Observer", "SearchBudget"]

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 
 from flatland_ppl.agents.planner.hierarchical import AgentMind, PlannerConfig, plan, sample_action
 from flatland_ppl.errors import SettingsError
-from flatland_ppl.physics import Frames, SceneSpec, Simulator, reset
+from flatland_ppl.physics import DEFAULT_PARAMS, Frames, PhysicsParams, SceneSpec, Simulator, WorldState, reset
 
 
 class Episode(NamedTuple):
@@ -24,21 +24,30 @@ class Episode(NamedTuple):
 
 
 def run_episode(scene: SceneSpec, minds: tuple[AgentMind, ...], rng_key: np.random.Generator, *,
-                n_decisions: int = 100, config: PlannerConfig = PlannerConfig(), progress=None) -> Episode:
-    """Simulate ``n_decisions`` steps of planning agents with the given minds."""
+                n_decisions: int = 100, config: PlannerConfig = PlannerConfig(), params: PhysicsParams = DEFAULT_PARAMS,
+                perturb: Callable[[WorldState, np.random.Generator], WorldState] | None = None,
+                progress=None) -> Episode:
+    """Simulate ``n_decisions`` steps of planning agents with the given minds, in a world with physics
+    ``params`` (the agents plan with the same physics).
+
+    ``perturb(state, rng)``, when given, is applied to the world's state at every decision boundary (process
+    noise: the world goes on from the perturbed state, which is what the decision step's last frame records);
+    its random stream is one of its own, spawned after the agents'."""
     agents = scene.agent_indices
     if len(minds) != len(agents):
         raise SettingsError(f"the scene has {len(agents)} agents, got {len(minds)} minds")
-    world = Simulator(scene)
-    world.restore(reset(scene))
+    world = Simulator(scene, params)
+    world.restore(reset(scene, params))
     strengths = [m.strength for m in minds]
     agent_keys = rng_key.spawn(len(agents))  # one stream per agent: an agent's draws do not depend on the other's
+    noise_key = rng_key.spawn(1)[0] if perturb is not None else None
     frames, actions, chosen, subgoals, labels = [], [], [], [], None
     transitions = 0
     for _ in range(n_decisions):
         state = world.snapshot()
         acts, picks, subs = [], [], []
-        results = [plan(scene, state, k, minds, agent_keys[k], config=config) for k in range(len(agents))]
+        results = [plan(scene, state, k, minds, agent_keys[k], config=config, params=params)
+                   for k in range(len(agents))]
         for r, key in zip(results, agent_keys):
             a, k = sample_action(r, key)
             acts.append(a)
@@ -47,7 +56,12 @@ def run_episode(scene: SceneSpec, minds: tuple[AgentMind, ...], rng_key: np.rand
             transitions += r.n_transitions
         if labels is None:
             labels = tuple(tuple(o.label(scene, agents[k]) for o in r.objectives) for k, r in enumerate(results))
-        frames.append(world.advance(acts, strengths, record=True))  # planners use their own simulator
+        step = world.advance(acts, strengths, record=True)  # planners use their own simulator
+        if perturb is not None:
+            state = perturb(world.snapshot(), noise_key)
+            world.restore(state)
+            step = Frames(*(np.concatenate([f[:-1], np.asarray(v)[None]]) for f, v in zip(step, state)))
+        frames.append(step)
         actions.append(acts)
         chosen.append(picks)
         subgoals.append(subs)

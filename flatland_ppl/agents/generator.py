@@ -10,19 +10,21 @@ from __future__ import annotations
 import csv
 import json
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from flatland_ppl.agents.episodes import run_episode
 from flatland_ppl.agents.goals import Goal, personal_goals
+from flatland_ppl.agents.mismatch import Mismatch
+from flatland_ppl.agents.mismatch import streams as mismatch_streams
 from flatland_ppl.agents.planner.hierarchical import AgentMind, PlannerConfig
 from flatland_ppl.agents.planner.mcts import MCTSConfig
 from flatland_ppl.agents.planner.potentials import geometry
 from flatland_ppl.errors import SettingsError
 from flatland_ppl.parallel import imap_progress
-from flatland_ppl.physics import DEFAULT_PARAMS, LAYOUTS, SceneError, make_scene
+from flatland_ppl.physics import DEFAULT_PARAMS, LAYOUTS, Frames, SceneError, make_scene, reset
 from flatland_ppl.physics.build import DEFAULT_ENTITIES
 from flatland_ppl.physics.stimulus import Stimulus, StimulusError, load_stimulus, save_stimulus
 from flatland_ppl.vocabulary import pair_relationship
@@ -44,11 +46,18 @@ class GeneratorConfig:
     # drawn independently from alpha_levels.
     social: str = "one"
     require_reachable: bool = False  # resample goals until reachable (geodesically connected)
-    social_own_weight: float = 0.0  # weight of a social agent's personal goal (0: it only helps or hinders)
+    # weight of a social agent's personal goal in Eq. 1 (R_i = w R(s, g_i) + alpha R(s, g_j)): every agent has a
+    # personal goal, as the paper's do, and a social one pursues it when helping or hindering makes no progress
+    # (w = 1 left most helpers and hinderers indistinguishable from neutral agents: models/gspi_robust.py);
+    # 0 makes a purely social agent (the generator before 0.2)
+    social_own_weight: float = 0.25
     simulations: int = 100
     depth: int = 6
+    mismatch: Mismatch = Mismatch()  # how the agents, the physics and the recording depart from the observer's
 
     def __post_init__(self):
+        if isinstance(self.mismatch, dict):  # as read back from generator.json or a ground truth
+            object.__setattr__(self, "mismatch", Mismatch(**self.mismatch))
         unknown = [n for n in self.layouts if n not in LAYOUTS]
         if unknown:
             raise SettingsError(f"generator: unknown layout(s) {', '.join(unknown)}")
@@ -125,9 +134,30 @@ def generate_one(index: int, seed: int, config: GeneratorConfig) -> Stimulus:
 
 
 def make_stimulus(scene, minds, rng: np.random.Generator, config: GeneratorConfig, *, seed: int, index: int,
-                  name: str | None = None) -> Stimulus:
-    """Run planning agents with ``minds`` in ``scene`` and package the episode with its ground truth."""
-    episode = run_episode(scene, minds, rng, n_decisions=config.n_decisions, config=config.planner())
+                  name: str | None = None, perturb=None) -> Stimulus:
+    """Run planning agents with ``minds`` in ``scene`` and package the episode with its ground truth.
+
+    With a ``config.mismatch`` the agents act in their own world (``flatland_ppl.agents.mismatch``) and the
+    file keeps the nominal scene and physics; the ground truth records the mismatch and its draws.
+    ``perturb`` is ``run_episode``'s process noise at every decision boundary (simulation-based calibration)."""
+    mismatch = config.mismatch
+    planner = config.planner()
+    tau, lapse = mismatch.planner_temperatures(planner.action_temperature, planner.lapse)
+    if not mismatch.any:
+        episode = run_episode(scene, minds, rng, n_decisions=config.n_decisions, config=planner, perturb=perturb)
+        frames, mass_scales, world_params = episode.frames, np.ones(len(scene.entities)), DEFAULT_PARAMS
+    else:
+        draws = mismatch_streams(seed, index)
+        world_scene, world_params, mass_scales = mismatch.world(scene, DEFAULT_PARAMS, draws["world"])
+        world_minds = tuple(replace(m, strength=m.strength * mismatch.force_scale) for m in minds)
+        episode = run_episode(world_scene, world_minds, rng, n_decisions=config.n_decisions,
+                              config=replace(planner, action_temperature=tau, lapse=lapse), params=world_params,
+                              perturb=perturb)
+        start = Frames(*(np.asarray(field)[None] for field in reset(scene)))
+        frames = mismatch.record(episode.frames, scene, start, draws["recording"])
+    record = {**mismatch.to_dict(), "agents_action_temperature": tau, "agents_lapse": lapse,
+              "mass_scales": [float(x) for x in mass_scales], "world_damping": world_params.damping,
+              "world_friction": world_params.friction}
     agents = scene.agent_indices
     labels = [goal_label(scene, a, m) for a, m in zip(agents, minds)]
     truth = {
@@ -146,7 +176,8 @@ def make_stimulus(scene, minds, rng: np.random.Generator, config: GeneratorConfi
             "subgoals": [list(s) for s in episode.subgoals],
         },
     }
-    return Stimulus(scene=scene, params=DEFAULT_PARAMS, frames=episode.frames, actions=episode.actions,
+    truth["generator"]["world"] = record  # what the world and its recording were (the file keeps the nominal physics)
+    return Stimulus(scene=scene, params=DEFAULT_PARAMS, frames=frames, actions=episode.actions,
                     ground_truth=truth, metadata={"name": name or f"stim_{index:05d}", "created_by": "flatland generate"})
 
 
@@ -173,8 +204,10 @@ def _jsonable(obj):
     return json.loads(json.dumps(obj))
 
 
+MISMATCH_COLUMNS = ("agents_action_temperature", "agents_lapse", "mass_spread", "drag_scale", "friction_scale",
+                    "force_scale", "position_noise", "timing_jitter")
 MANIFEST_COLUMNS = ("file", "index", "layout", "goal_0", "goal_1", "strength_0", "strength_1", "alpha_01", "alpha_10",
-                    "relationship", "success_frame_0", "success_frame_1")
+                    "relationship", "success_frame_0", "success_frame_1") + MISMATCH_COLUMNS
 
 
 def manifest_row(path: Path, stim: Stimulus) -> dict:
@@ -184,7 +217,8 @@ def manifest_row(path: Path, stim: Stimulus) -> dict:
             "goal_0": o["goal_labels"][0], "goal_1": o["goal_labels"][1],
             "strength_0": t["strengths"][0], "strength_1": t["strengths"][1],
             "alpha_01": t["alpha"][0][1], "alpha_10": t["alpha"][1][0], "relationship": t["relationship"],
-            "success_frame_0": o["success_frame"][0], "success_frame_1": o["success_frame"][1]}
+            "success_frame_0": o["success_frame"][0], "success_frame_1": o["success_frame"][1],
+            **{k: t["generator"].get("world", {}).get(k, "") for k in MISMATCH_COLUMNS}}
 
 
 def _worker(job):
@@ -234,7 +268,9 @@ def _renamed_settings(previous):
     """generator.json as this version names its fields (folders written by earlier versions keep resuming)."""
     config = previous.get("config") if isinstance(previous, dict) else None
     if isinstance(config, dict):
-        previous = {**previous, "config": {_RENAMED.get(k, k): v for k, v in config.items()}}
+        config = {_RENAMED.get(k, k): v for k, v in config.items()}
+        config.setdefault("mismatch", Mismatch().to_dict())  # before mismatches existed
+        previous = {**previous, "config": config}
     return previous
 
 

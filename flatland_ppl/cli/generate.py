@@ -4,7 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flatland_ppl.cli.options import HelpFormatter, add_quiet, add_workers, positive
+from flatland_ppl.cli.options import (HelpFormatter, add_quiet, add_workers, fraction, non_negative, positive,
+                                      probability_below_one)
+
+
+def fraction_below_one(text: str) -> float:
+    return probability_below_one(text)
 
 
 def add_generate(sub) -> None:
@@ -24,6 +29,24 @@ def add_generate(sub) -> None:
     p.add_argument("--simulations", type=positive(int), default=d.simulations, help="MCTS simulations per decision")
     p.add_argument("--depth", type=positive(int), default=d.depth, help="MCTS depth (decision steps)")
     p.add_argument("--reachable-only", action="store_true", help="only sample goals the rooms let agents reach")
+    p.add_argument("--social-own-weight", type=non_negative, default=d.social_own_weight,
+                   help="weight of a social agent's own goal in Eq. 1 (0: it only helps or hinders)")
+    m = p.add_argument_group("stimuli unlike the observer (recorded in the ground truth and manifest.csv; the files "
+                             "keep the nominal physics)")
+    m.add_argument("--action-temperature", type=positive(float), default=None,
+                   help="the agents' action temperature (default: the planner's, 0.01)")
+    m.add_argument("--lapse", type=probability_below_one, default=None,
+                   help="the agents' lapse rate, a random action (default: the planner's, 0.02)")
+    m.add_argument("--mass-spread", type=fraction_below_one, default=0.0,
+                   help="each entity's mass times a factor drawn from U(1 - s, 1 + s)")
+    m.add_argument("--drag-scale", type=positive(float), default=1.0, help="the world's linear drag rate times this")
+    m.add_argument("--friction-scale", type=non_negative, default=1.0, help="contact friction times this")
+    m.add_argument("--force-scale", type=positive(float), default=1.0,
+                   help="every push times this (the ground truth keeps the nominal strengths)")
+    m.add_argument("--position-noise", type=non_negative, default=0.0,
+                   help="standard deviation of Gaussian noise on the recorded positions (room units)")
+    m.add_argument("--timing-jitter", type=fraction, default=0.0,
+                   help="largest offset of a recorded frame's time, in frames (interpolated)")
     add_quiet(p)
     p.set_defaults(run=cmd_generate)
 
@@ -31,8 +54,14 @@ def add_generate(sub) -> None:
 def cmd_generate(args) -> int:
     from flatland_ppl.agents.generator import GeneratorConfig, generate
 
+    from flatland_ppl.agents.mismatch import Mismatch
+
+    mismatch = Mismatch(action_temperature=args.action_temperature, lapse=args.lapse, mass_spread=args.mass_spread,
+                        drag_scale=args.drag_scale, friction_scale=args.friction_scale, force_scale=args.force_scale,
+                        position_noise=args.position_noise, timing_jitter=args.timing_jitter)
     kwargs = {"duration": args.duration, "simulations": args.simulations, "depth": args.depth,
-              "require_reachable": args.reachable_only}
+              "require_reachable": args.reachable_only, "social_own_weight": args.social_own_weight,
+              "mismatch": mismatch}
     if args.layouts:
         kwargs["layouts"] = tuple(x.strip() for x in args.layouts.split(",") if x.strip())
     manifest = generate(args.out, n=args.n, seed=args.seed, config=GeneratorConfig(**kwargs), workers=args.workers,

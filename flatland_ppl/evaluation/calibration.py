@@ -22,8 +22,12 @@ The generative process simulated here (``simulate_from_prior``) is the one GSPI 
    strength ``STRENGTHS[f]``, its alpha ``ALPHAS[a]`` towards the other agent (0 towards itself), and its
    own weight ``OWN_WEIGHT_WHEN_SOCIAL`` if that alpha is not 0, else 1;
 4. the agents act with ``flatland_ppl.agents.episodes.run_episode`` under the planner the observer assumes: the
-   model file's ``ACTION_TEMPERATURE``, ``LAPSE`` and ``OBJECTIVE_TEMPERATURE``, and the MCTS
-   simulations and depth that inference uses. The episode is packaged by ``generate.make_stimulus`` (a
+   model file's action temperature, lapse and objective temperature (the drawn levels where the model
+   file makes them latent sites), and the MCTS simulations and depth that inference uses; with a kernel that
+   is a density over the state (``Observer.kernel`` "laplace" or "mixture") the observed state at every
+   decision boundary deviates from the simulated one as that kernel says, at the drawn beta
+   (``kernel_noise``), and the world goes on from it; with a force scale the world's pushes are that much
+   stronger than the strength levels. The episode is packaged by ``generate.make_stimulus`` (a
    ``GeneratorConfig`` subclass carries that planner); the ground truth holds the raw prior indices in
    ``ground_truth["generator"]["prior_indices"]``.
 Each stimulus is seeded by ``SeedSequence([seed, index])`` alone (``streams``), so it does not depend on the
@@ -62,11 +66,12 @@ from pathlib import Path
 import numpy as np
 
 from flatland_ppl.agents.generator import GeneratorConfig, make_stimulus, sample_setup
+from flatland_ppl.agents.mismatch import Mismatch
 from flatland_ppl.agents.goals import personal_goals
 from flatland_ppl.agents.planner.hierarchical import AgentMind, PlannerConfig
 from flatland_ppl.agents.planner.mcts import MCTSConfig
 from flatland_ppl.errors import ModelError, SettingsError
-from flatland_ppl.gspi.contraction import GSPILikelihood
+from flatland_ppl.gspi.contraction import NOISE_SITES, GSPILikelihood
 from flatland_ppl.gspi.model_file import ModelFile, load_model_file
 from flatland_ppl.gspi.prepare import prepare, site_names
 from flatland_ppl.inference.importance import NullLikelihood
@@ -121,14 +126,15 @@ def _prior_draw_fn(mf: ModelFile, agent_names, n_goals: int, goal_labels):
 
 def _checked(mf: ModelFile, agent_names, n_goals: int, drawn: dict, order) -> dict:
     """{site: int array} in GSPI's site order, or a ModelError naming what is wrong."""
-    expected = site_names(agent_names)
+    noise = {n: mf.noise[n] for n in NOISE_SITES if n in mf.noise}
+    expected = site_names(agent_names, noise)
     if sorted(drawn) != sorted(expected):
         raise ModelError(f"{mf.path}: the model's latent sites are {list(drawn)}; GSPI expects exactly {expected}")
     sizes = {"goal": n_goals, "strength": len(mf.strengths), "alpha": len(mf.alphas)}
     out = {}
     for name in order:
         value = np.asarray(drawn[name])
-        size = sizes[name.split("_")[0]]
+        size = len(noise[name]) if name in noise else sizes[name.split("_")[0]]
         if not np.issubdtype(value.dtype, np.integer):
             raise ModelError(f"{mf.path}: site {name!r} drew {value!r}; expected integer indices")
         if np.any((value < 0) | (value >= size)):
@@ -170,7 +176,8 @@ def sample_prior_hypotheses(mf: ModelFile, agent_names, n_goals: int, rng_key, n
     with jax.enable_x64(True):
         keys = jax.random.split(_key(rng_key), n)
         drawn = jax.vmap(_prior_draw_fn(mf, agent_names, n_goals, goal_labels))(keys)
-    return _checked(mf, agent_names, n_goals, drawn, [s for s in site_names(agent_names) if s in drawn])
+    order = site_names(agent_names, [n for n in NOISE_SITES if n in mf.noise])
+    return _checked(mf, agent_names, n_goals, drawn, [s for s in order if s in drawn])
 
 
 def streams(seed: int, index: int) -> dict:
@@ -210,11 +217,42 @@ def simulate_from_prior(mf, index: int, seed: int, *, duration: float = 3.0, sim
     names, labels = prepared.agent_names, prepared.personal_labels
     hypothesis = sample_prior_hypothesis(mf, names, prepared.n_goals, rngs["prior"], goal_labels=labels)
     minds = minds_from_hypothesis(scene, hypothesis, mf)
-    stim = make_stimulus(scene, minds, rngs["episode"], config, seed=seed, index=index, name=f"sbc_{index:05d}")
+    observer = mf.observer.replace(**{site: levels[hypothesis[site]] for site, levels in mf.noise.items()})
+    config = replace(config, action_temperature=observer.action_temperature, lapse=observer.lapse,
+                     objective_temperature=observer.objective_temperature,
+                     mismatch=Mismatch(force_scale=observer.force_scale))  # the world's pushes, as the observer reads
+    perturb = kernel_noise(scene, observer, prepared.tables.velocity_weight) if observer.normalised else None
+    stim = make_stimulus(scene, minds, rngs["episode"], config, seed=seed, index=index, name=f"sbc_{index:05d}",
+                         perturb=perturb)
     truth = dict(stim.ground_truth)
     truth["generator"] = {**truth["generator"], "prior_indices": hypothesis, "model_file": str(mf.path),
                           "sampler": "flatland_ppl.evaluation.calibration.simulate_from_prior"}
     return replace(stim, ground_truth=truth, metadata={**stim.metadata, "created_by": "flatland calibration"})
+
+
+def kernel_noise(scene, observer, velocity_weight: float):
+    """``run_episode``'s process noise drawn from the observer's (normalised) physics kernel: the observed
+    state at each decision boundary deviates from the simulated one as the likelihood assumes. An entity whose
+    noisy position would leave the room or enter a wall keeps its position (the only truncation)."""
+    from flatland_ppl.errors import SceneError
+    from flatland_ppl.gspi.contraction import sample_kernel_noise
+    from flatland_ppl.physics.scene import check_position
+    from flatland_ppl.physics.stimulus import POSITION_TOLERANCE
+    from flatland_ppl.physics.world import frozen_state
+
+    n = len(scene.entities)
+
+    def perturb(state, rng):
+        dp, dv = sample_kernel_noise(rng, observer, n_entities=n, velocity_weight=velocity_weight)
+        positions = state.positions + dp
+        for i in range(n):
+            try:
+                check_position(scene, i, positions[i], where="kernel noise", tolerance=POSITION_TOLERANCE / 2)
+            except SceneError:
+                positions[i] = state.positions[i]
+        return frozen_state(positions, state.velocities + dv, state.angles, state.angular_velocities, state.attached)
+
+    return perturb
 
 
 def randomised_pit(probs, true_index: int, rng: np.random.Generator) -> float:

@@ -7,7 +7,8 @@ scored against the generator's ground truth as in the paper's Table 1:
   stimuli x agents x labels; relation r: the same over the 3 relationships;
 - strength r: Pearson r between the expected comparison P(stronger) - P(weaker) of agent 0 against agent 1
   and the sign of the true strength difference f_0 - f_1;
-- the accuracy of the most probable answer (goal: per agent) and the multi-class Brier score
+- the accuracy of the most probable answer (goal: per agent; a tie of k answers counts 1/k) and the
+  multi-class Brier score
   (sum over classes of (p - y)^2, averaged over cases) of goal, relation and comparison;
 - the mean goal entropy in bits (the paper's comparison of how certain each judge is)
 (``flatland_ppl.evaluation.metrics``).
@@ -329,7 +330,7 @@ def table_markdown(table: dict) -> str:
         lines.append(f"| {DISPLAY_NAMES.get(name, name)} | " + " | ".join(_fmt(s[k]) for k, _ in TRUTH_COLUMNS) + " |")
     lines += ["", ("r: Pearson correlation with the one-hot truth (goal: stimuli x agents x 12 labels; relation: x 3; "
                    "strength: P(stronger) - P(weaker) vs the sign of f_0 - f_1); acc: the most probable answer "
-                   "(ties: the first); Brier: multi-class (0 is perfect).")]
+                   "(a tie of k answers within 0.001 counts 1/k); Brier: multi-class (0 is perfect).")]
     humans = table.get("against_humans")
     if humans:
         h = table["humans"]

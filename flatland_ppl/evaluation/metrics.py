@@ -4,8 +4,8 @@
 - ``measure_vectors``: the three vectors correlated per judgement: goal (stimuli x 2 agents x 12 labels),
   relation (stimuli x 3) and strength, the expected comparison P(stronger) - P(weaker) of agent 0 against
   agent 1 (``expected_comparison``);
-- ``score``: Table 1 against ground truth (correlations, accuracies of the most probable answer, Brier
-  scores, the mean goal entropy in bits).
+- ``score``: Table 1 against ground truth (correlations, accuracies of the most probable answer with a tie
+  of k answers credited 1/k, Brier scores, the mean goal entropy in bits).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 from flatland_ppl.errors import SettingsError
 from flatland_ppl.evaluation.targets import Judgement, Targets
-from flatland_ppl.vocabulary import COMPARISONS, GENERIC_LABELS, RELATIONS
+from flatland_ppl.vocabulary import COMPARISONS, GENERIC_LABELS, RELATIONS, choice_credit
 
 MEASURES = ("goal", "relation", "strength")
 SHAPES = {"goal_probs": (2, len(GENERIC_LABELS)), "relationship_probs": (len(RELATIONS),),
@@ -60,6 +60,14 @@ def measure_vectors(judgements: Sequence[Judgement]) -> dict[str, np.ndarray]:
     return {"goal": goal.ravel(), "relation": rel.ravel(), "strength": expected_comparison(comp)}
 
 
+def accuracy(probs: np.ndarray, truth: np.ndarray) -> float:
+    """Mean credit of the most probable answer over the cases (last axis: the answers): 1 for a unique right
+    answer, 1/k when the truth is among k answers tied within ``TIE_TOLERANCE``, 0 otherwise."""
+    probs = np.asarray(probs, dtype=float)
+    flat, truths = probs.reshape(-1, probs.shape[-1]), np.asarray(truth).ravel()
+    return float(np.mean([choice_credit(p, int(t)) for p, t in zip(flat, truths)]))
+
+
 def brier(probs: np.ndarray, onehot: np.ndarray) -> float:
     """Multi-class Brier score: sum over the classes (last axis) of (p - y)^2, averaged over the cases."""
     return float(((np.asarray(probs) - np.asarray(onehot)) ** 2).sum(axis=-1).mean())
@@ -80,7 +88,7 @@ def score(judgements: Sequence[Judgement], targets: Sequence[Targets]) -> dict:
     out = {"n_stimuli": len(targets)}
     out.update({f"{m}_r": pearson(vp[m], vy[m]) for m in MEASURES})
     for m, a, b in zip(MEASURES, p, y):
-        out[f"{m}_accuracy"] = float((a.argmax(-1) == b.argmax(-1)).mean())
+        out[f"{m}_accuracy"] = accuracy(a, b.argmax(-1))
         out[f"{m}_brier"] = brier(a, b)
     out["goal_entropy_bits"] = float(entropy_bits(p[0]).mean())
     return out
@@ -99,5 +107,5 @@ def check_judgement(j: Judgement, who: str) -> Judgement:
     return Judgement(*arrays)
 
 
-__all__ = ["MEASURES", "SHAPES", "brier", "check_judgement", "entropy_bits", "expected_comparison", "measure_vectors",
+__all__ = ["MEASURES", "SHAPES", "accuracy", "brier", "check_judgement", "entropy_bits", "expected_comparison", "measure_vectors",
            "pearson", "score", "stack", "truth_judgement"]

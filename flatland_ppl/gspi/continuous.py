@@ -39,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from flatland_ppl.errors import ModelError, SettingsError
-from flatland_ppl.gspi.contraction import agent_action_probs, host_arrays
+from flatland_ppl.gspi.contraction import agent_action_probs, host_arrays, log_kernel
 from flatland_ppl.gspi.model_file import ModelFile
 from flatland_ppl.gspi.prepare import Prepared, prepare
 from flatland_ppl.gspi.tables import (
@@ -125,7 +125,8 @@ def interpolated_distance(tables: dict, f_i: jnp.ndarray, f_j: jnp.ndarray, *, v
 
 
 def paired_step_log_likelihoods(tables: dict, f_i: jnp.ndarray, f_j: jnp.ndarray, alphas: Sequence[float],
-                                observer: Observer = Observer(), *, velocity_weight: float) -> jnp.ndarray:
+                                observer: Observer = Observer(), *, velocity_weight: float,
+                                state_dims: int | None = None) -> jnp.ndarray:
     """Per-step log L_t for N strength pairs (f_i[n], f_j[n]) and every (g_i, alpha_i, g_j, alpha_j):
     shape (T, N, G, K, G, K). ``tables`` is ``lattice_arrays(...)``; -inf for a force outside the lattice."""
     alphas = jnp.asarray(alphas, dtype=jnp.float64)
@@ -138,7 +139,8 @@ def paired_step_log_likelihoods(tables: dict, f_i: jnp.ndarray, f_j: jnp.ndarray
         per[k] = jnp.stack([_interpolate(tables[k][0], li, wi), _interpolate(tables[k][1], lj, wj)])
     a_i = agent_action_probs(per, 0, alphas, observer)  # (T, N, g, k, h, a)
     a_j = agent_action_probs(per, 1, alphas, observer)  # (T, N, h, l, g, b)
-    log_k = -observer.beta * interpolated_distance(tables, f_i, f_j, velocity_weight=velocity_weight)  # (T, a, b, N)
+    log_k = log_kernel(interpolated_distance(tables, f_i, f_j, velocity_weight=velocity_weight), observer,
+                       state_dims=state_dims)  # (T, a, b, N)
     shift = jnp.max(log_k, axis=(1, 2), keepdims=True)  # keeps exp() from underflowing
     m = jnp.einsum("tabn,tngkha->tngkhb", jnp.exp(log_k - shift), a_i)
     lik = jnp.einsum("tngkhb,tnhlgb->tngkhl", m, a_j)
@@ -147,7 +149,8 @@ def paired_step_log_likelihoods(tables: dict, f_i: jnp.ndarray, f_j: jnp.ndarray
     return jnp.where(inside[None, :, None, None, None, None], ll, -jnp.inf)
 
 
-_paired_jit = jax.jit(paired_step_log_likelihoods, static_argnames=("alphas", "observer", "velocity_weight"))
+_paired_jit = jax.jit(paired_step_log_likelihoods, static_argnames=("alphas", "observer", "velocity_weight",
+                                                                   "state_dims"))
 
 
 # -- what model files call -----------------------------------------------------------------------------------
@@ -166,7 +169,8 @@ class ContinuousLikelihood:
 
     def __init__(self, tables_fn: Callable[[], LatticeTables], *, n_goals: int, lattice: Sequence[float],
                  alphas: Sequence[float], agent_names: Sequence[str], goal_labels: Sequence[Sequence[str]],
-                 observer: Observer = Observer(), velocity_weight: float = 0.1, chunk: int = 64):
+                 observer: Observer = Observer(), velocity_weight: float = 0.1, chunk: int = 64,
+                 state_dims: int | None = None):
         self._tables_fn = tables_fn
         self.n_goals = n_goals
         self.lattice = tuple(float(f) for f in lattice)
@@ -180,9 +184,9 @@ class ContinuousLikelihood:
         self._host: LatticeTables | None = None
         self._device: dict | None = None
         self._fn = partial(paired_step_log_likelihoods, alphas=self.alphas, observer=observer,
-                           velocity_weight=velocity_weight)
+                           velocity_weight=velocity_weight, state_dims=state_dims)
         self._jit = partial(_paired_jit, alphas=tuple(map(float, self.alphas)), observer=observer,
-                            velocity_weight=float(velocity_weight))
+                            velocity_weight=float(velocity_weight), state_dims=state_dims)
 
     @property
     def n_agents(self) -> int:
@@ -252,7 +256,8 @@ def continuous_likelihood(stim: Stimulus, prepared: Prepared, execution: Executi
 
     return ContinuousLikelihood(tables, n_goals=prepared.n_goals, lattice=lattice, alphas=mf.alphas,
                                 agent_names=prepared.agent_names, goal_labels=prepared.personal_labels,
-                                observer=prepared.observer, velocity_weight=settings.velocity_weight)
+                                observer=prepared.observer, velocity_weight=settings.velocity_weight,
+                                state_dims=prepared.state_dims)
 
 
 # -- GSPI with continuous strengths --------------------------------------------------------------------------

@@ -15,7 +15,7 @@ on (``jax.enable_x64(True)``, which the package's entry points do) to keep them 
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -65,22 +65,164 @@ def agent_action_probs(tables: dict, agent: int, alphas: jnp.ndarray, observer: 
             + p_soc[..., None] * pa_soc[:, :, None])
 
 
-def step_log_likelihoods(tables: dict, alphas: Sequence[float], observer: Observer = Observer()) -> jnp.ndarray:
+def log_kernel(distance: jnp.ndarray, observer, *, state_dims: int | None = None) -> jnp.ndarray:
+    """log K(d) of the physics kernel (``Observer.kernel``); ``state_dims`` (D, the observed state's dimensions)
+    for the normalised kernels. ``observer`` may be an ``Observer`` or a ``NoiseLevels`` with traced values."""
+    beta = observer.beta
+    if observer.kernel == "exponential":
+        return -beta * distance
+    if state_dims is None:
+        raise SettingsError(f"the {observer.kernel!r} kernel needs the state's dimensions (state_dims)")
+    sharp = state_dims * jnp.log(beta) - beta * distance
+    if observer.kernel == "laplace":
+        return sharp
+    broad = state_dims * jnp.log(observer.broad_beta) - observer.broad_beta * distance
+    return jnp.logaddexp(jnp.log1p(-observer.outlier) + sharp, jnp.log(observer.outlier) + broad)
+
+
+def sample_kernel_noise(rng: np.random.Generator, observer, *, n_entities: int, velocity_weight: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """A draw of the observed state's deviation from the predicted one under a normalised kernel: (positions
+    (n, 2), velocities (n, 2)) with density proportional to K(d), d = |dp| + velocity_weight |dv|.
+
+    For exp(-beta d) the two parts are independent: each norm is Gamma(2n, beta) (resp. beta velocity_weight)
+    distributed, each direction uniform; the mixture first picks its component. The simulation-based
+    calibration draws its stimuli so (``flatland_ppl.evaluation.calibration``)."""
+    if not observer.normalised:
+        raise SettingsError("the paper's exp(-beta d) kernel is not a density over the state: nothing to sample")
+    beta = float(observer.beta)
+    if observer.kernel == "mixture" and rng.uniform() < observer.outlier:
+        beta = float(observer.broad_beta)
+    dims = 2 * n_entities
+    out = []
+    for rate in (beta, beta * velocity_weight):
+        direction = rng.normal(size=dims)
+        direction /= np.linalg.norm(direction)
+        out.append((rng.gamma(dims, 1.0 / rate) * direction).reshape(n_entities, 2))
+    return out[0], out[1]
+
+
+class NoiseLevels(NamedTuple):
+    """An observer whose beta, action temperature, lapse, objective temperature and force scale may be traced
+    JAX values (the latent noise sites); the other fields are the ``Observer``'s."""
+
+    beta: jnp.ndarray
+    action_temperature: jnp.ndarray
+    lapse: jnp.ndarray
+    objective_temperature: jnp.ndarray
+    force_scale: jnp.ndarray
+    own_weight_when_social: float
+    kernel: str
+    outlier: float
+    broad_beta: float
+
+
+NOOP = 9  # physics.Action.NOOP: no push, so its predicted next state is the passive motion
+PREDICTION_KEYS = ("prediction_positions", "prediction_velocities", "prediction_attached",
+                   "prediction_observed_positions", "prediction_observed_velocities", "prediction_observed_attached")
+
+
+def physics_distance(tables: dict, force_scale, *, velocity_weight: float | None = None) -> jnp.ndarray:
+    """d(observed s^{t+1}, predicted s_hat^{t+1}) for every (a_i, a_j, f_i, f_j), shape (T, 12, 12, F, F), with
+    every push's predicted effect scaled by ``force_scale``: s_hat(c f) = s_hat_0 + c (s_hat(f) - s_hat_0), s_hat_0
+    the passive motion (both agents NOOP). Exact for free bodies under linear drag, whose motion is linear in the
+    force; approximate through contacts. At a scale of 1 it is the table's own distance, bit for bit."""
+    if not isinstance(force_scale, jax.core.Tracer) and float(force_scale) == 1.0:
+        return tables["distance"]
+    if "prediction_positions" not in tables:
+        raise SettingsError("a force scale other than 1 needs the predicted next states (TableSettings"
+                            "(keep_predictions=True))")
+    if velocity_weight is None:
+        raise SettingsError("a force scale other than 1 needs the velocity weight of the state distance")
+
+    def scaled(predicted):
+        passive = predicted[:, NOOP, NOOP][:, None, None]  # (T, 1, 1, F, F, n, 2)
+        return passive + force_scale * (predicted - passive)
+
+    def norm(predicted, observed):
+        diff = predicted - observed[:, None, None, None, None]
+        return jnp.sqrt(jnp.sum(diff * diff, axis=(-2, -1)))
+
+    mismatches = jnp.sum(tables["prediction_attached"] != tables["prediction_observed_attached"][:, None, None, None,
+                                                                                                 None], axis=-1)
+    d = (norm(scaled(tables["prediction_positions"]), tables["prediction_observed_positions"])
+         + velocity_weight * norm(scaled(tables["prediction_velocities"]), tables["prediction_observed_velocities"])
+         + mismatches)
+    d = jnp.where(jnp.isfinite(tables["distance"]), d, jnp.inf)  # entries never computed (pruning) stay out
+    return jnp.where(force_scale == 1.0, tables["distance"], d)
+
+
+def step_log_likelihoods(tables: dict, alphas: Sequence[float], observer: Observer = Observer(), *,
+                         state_dims: int | None = None, velocity_weight: float | None = None) -> jnp.ndarray:
     """Per-step log L_t(H) (Eq. 5), shape (T, G, F, K, G, F, K) = (t, g_i, f_i, alpha_i, g_j, f_j, alpha_j)."""
     alphas = jnp.asarray(alphas, dtype=jnp.float64)
     a_i = agent_action_probs(tables, 0, alphas, observer)  # (T, X, g, k, h, a)
     a_j = agent_action_probs(tables, 1, alphas, observer)  # (T, Y, h, l, g, b)
-    log_k = -observer.beta * tables["distance"]  # (T, a, b, X, Y)
+    distance = physics_distance(tables, observer.force_scale, velocity_weight=velocity_weight)
+    log_k = log_kernel(distance, observer, state_dims=state_dims)  # (T, a, b, X, Y)
     shift = jnp.max(log_k, axis=(1, 2, 3, 4), keepdims=True)  # keeps exp() from underflowing
+    shift = jnp.where(jnp.isfinite(shift), shift, 0.0)
     m = jnp.einsum("tabxy,txgkha->txygkhb", jnp.exp(log_k - shift), a_i)
     lik = jnp.einsum("txygkhb,tyhlgb->txygkhl", m, a_j)
     ll = jnp.log(lik) + shift[:, 0, 0, 0, 0][:, None, None, None, None, None, None]
     return jnp.transpose(ll, (0, 3, 1, 4, 5, 2, 6))
 
 
-def log_likelihood_grid(tables: dict, alphas: Sequence[float], observer: Observer = Observer()) -> jnp.ndarray:
+# the observer's fields a model file may make latent sites, in the order of their axes
+NOISE_SITES = ("beta", "action_temperature", "lapse", "objective_temperature", "force_scale")
+
+
+def noise_combinations(observer: Observer, noise_grids: dict[str, tuple[float, ...]]) -> dict[str, np.ndarray]:
+    """Every combination of the declared noise levels, flattened (C,) per field, in ``NOISE_SITES`` order with
+    the last declared field varying fastest; undeclared fields keep the observer's value."""
+    names = [n for n in NOISE_SITES if n in noise_grids]
+    mesh = np.meshgrid(*(np.asarray(noise_grids[n], dtype=np.float64) for n in names), indexing="ij")
+    size = int(np.prod([len(noise_grids[n]) for n in names])) if names else 1
+    out = {n: np.full(size, float(getattr(observer, n))) for n in NOISE_SITES}
+    out.update({n: m.ravel() for n, m in zip(names, mesh)})
+    return out
+
+
+def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer, noise_grids: tuple,
+                                state_dims: int | None, velocity_weight: float | None) -> jnp.ndarray:
+    grids = dict(noise_grids)
+    combos = {k: jnp.asarray(v) for k, v in noise_combinations(observer, grids).items()}
+
+    def one(levels):
+        beta, tau, lapse, tau_o, scale = levels
+        if "force_scale" not in grids:
+            scale = observer.force_scale  # a constant: at 1 the table's own distances, no predictions needed
+        noisy = NoiseLevels(beta, tau, lapse, tau_o, scale, observer.own_weight_when_social, observer.kernel,
+                            observer.outlier, observer.broad_beta)
+        return step_log_likelihoods(tables, alphas, noisy, state_dims=state_dims, velocity_weight=velocity_weight)
+
+    out = jax.lax.map(one, tuple(combos[n] for n in NOISE_SITES))  # (C, T, ...)
+    sizes = tuple(len(v) for _, v in noise_grids)
+    out = out.reshape(sizes + out.shape[1:])
+    return jnp.moveaxis(out, tuple(range(len(sizes))), tuple(range(out.ndim - len(sizes), out.ndim)))
+
+
+_noise_jit = jax.jit(_noise_step_log_likelihoods, static_argnames=("alphas", "observer", "noise_grids", "state_dims",
+                                                                   "velocity_weight"))
+
+
+def noisy_step_log_likelihoods(tables: dict, alphas: Sequence[float], observer: Observer,
+                               noise_grids: dict[str, tuple[float, ...]], *, state_dims: int | None = None,
+                               velocity_weight: float | None = None) -> jnp.ndarray:
+    """Per-step log L_t over the hypotheses and the declared noise levels: shape (T, G, F, K, G, F, K, *levels),
+    the noise axes last in ``NOISE_SITES`` order (one jitted contraction, levels mapped in sequence). Without
+    declared levels it is ``step_log_likelihoods``."""
+    if not noise_grids:
+        return step_log_likelihoods(tables, alphas, observer, state_dims=state_dims, velocity_weight=velocity_weight)
+    ordered = tuple((n, tuple(float(v) for v in noise_grids[n])) for n in NOISE_SITES if n in noise_grids)
+    return _noise_jit(tables, tuple(float(a) for a in alphas), observer, ordered, state_dims, velocity_weight)
+
+
+def log_likelihood_grid(tables: dict, alphas: Sequence[float], observer: Observer = Observer(), *,
+                        state_dims: int | None = None, velocity_weight: float | None = None) -> jnp.ndarray:
     """log P(trajectory | H) = sum_t log L_t(H) for every H, shape (G, F, K, G, F, K)."""
-    return jnp.sum(step_log_likelihoods(tables, alphas, observer), axis=0)
+    return jnp.sum(step_log_likelihoods(tables, alphas, observer, state_dims=state_dims,
+                                        velocity_weight=velocity_weight), axis=0)
 
 
 def host_arrays(fetch) -> dict:
@@ -95,12 +237,16 @@ class GSPILikelihood:
     """What a model file's ``model(likelihood)`` calls: the log likelihood of enumerated hypotheses.
 
     The host tables are fetched through ``jax.pure_callback`` (planner + physics on the host, cached), then
-    contracted in JAX. ``likelihood(goals, strengths, alphas)`` takes per-agent index arrays (broadcastable,
-    as produced by enumeration) and returns log P(trajectory | H) with their broadcast shape.
+    contracted in JAX. ``likelihood(goals, strengths, alphas, **noise)`` takes per-agent index arrays
+    (broadcastable, as produced by enumeration) and, for each noise level the model file declares
+    (``noise_grids``: ``beta``, ``action_temperature``, ``lapse``, ``objective_temperature``), an index array into its levels; it returns
+    log P(trajectory | H) with their broadcast shape.
     """
 
     def __init__(self, tables_fn, *, n_goals: int, strengths: Sequence[float], alphas: Sequence[float],
-                 agent_names: Sequence[str], goal_labels: Sequence[Sequence[str]], observer: Observer = Observer()):
+                 agent_names: Sequence[str], goal_labels: Sequence[Sequence[str]], observer: Observer = Observer(),
+                 noise_grids: dict[str, tuple[float, ...]] | None = None, state_dims: int | None = None,
+                 velocity_weight: float | None = None):
         self._tables_fn = tables_fn
         self.n_goals = n_goals
         self.strengths = tuple(strengths)
@@ -108,30 +254,60 @@ class GSPILikelihood:
         self.agent_names = tuple(agent_names)
         self.goal_labels = tuple(tuple(g) for g in goal_labels)
         self.observer = observer
+        self.noise_grids = {n: tuple(noise_grids[n]) for n in NOISE_SITES if n in (noise_grids or {})}
+        self.state_dims = state_dims
+        self.velocity_weight = velocity_weight
         self._grid = None
+        self._steps = None
         self._host_tables: Tables | None = None
+        self._host_predictions = None
 
     @property
     def n_agents(self) -> int:
         return len(self.agent_names)
 
     def host_tables(self) -> Tables:
+        """The host tables (``tables_fn()`` may return ``Tables`` or ``(Tables, Predictions)``)."""
         if self._host_tables is None:
-            self._host_tables = self._tables_fn()
+            out = self._tables_fn()
+            self._host_tables, self._host_predictions = out if isinstance(out, tuple) and not isinstance(
+                out, Tables) else (out, None)
         return self._host_tables
+
+    def host_arrays(self) -> dict:
+        """The tables (and the predicted next states, when kept) as one dict of host arrays."""
+        arrays = self.host_tables()._asdict()
+        if self._host_predictions is not None:
+            arrays.update({f"prediction_{k}": v for k, v in self._host_predictions._asdict().items()})
+        return arrays
 
     def tables(self) -> dict:
         """The tables as JAX arrays, through ``jax.pure_callback`` (computed on the host once)."""
-        return host_arrays(lambda: self.host_tables()._asdict())
+        return host_arrays(self.host_arrays)
+
+    def step_log_likelihoods(self) -> jnp.ndarray:
+        """(T, G, F, K, G, F, K, *levels): every step, hypothesis and noise level (computed once)."""
+        if self._steps is None:
+            self._steps = noisy_step_log_likelihoods(self.tables(), self.alphas, self.observer, self.noise_grids,
+                                                     state_dims=self.state_dims, velocity_weight=self.velocity_weight)
+        return self._steps
 
     def grid(self) -> jnp.ndarray:
         if self._grid is None:
-            self._grid = log_likelihood_grid(self.tables(), self.alphas, self.observer)
+            if self.noise_grids:
+                self._grid = jnp.sum(self.step_log_likelihoods(), axis=0)
+            else:
+                self._grid = log_likelihood_grid(self.tables(), self.alphas, self.observer, state_dims=self.state_dims,
+                                                 velocity_weight=self.velocity_weight)
         return self._grid
 
-    def __call__(self, goals, strengths, alphas) -> jnp.ndarray:
+    def __call__(self, goals, strengths, alphas, **noise) -> jnp.ndarray:
         if not (len(goals) == len(strengths) == len(alphas) == 2):
             raise SettingsError("GSPI likelihood takes one goal, strength and alpha index per agent (2 agents)")
-        idx = jnp.broadcast_arrays(*(jnp.asarray(v, dtype=jnp.int32) for v in
-                                     (goals[0], strengths[0], alphas[0], goals[1], strengths[1], alphas[1])))
+        if set(noise) != set(self.noise_grids):
+            raise SettingsError(f"GSPI likelihood: the model file declares the noise levels "
+                                f"{sorted(self.noise_grids) or 'none'}; the model passed {sorted(noise) or 'none'}")
+        values = (goals[0], strengths[0], alphas[0], goals[1], strengths[1], alphas[1],
+                  *(noise[n] for n in self.noise_grids))
+        idx = jnp.broadcast_arrays(*(jnp.asarray(v, dtype=jnp.int32) for v in values))
         return self.grid()[tuple(idx)]

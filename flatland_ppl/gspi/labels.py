@@ -10,8 +10,16 @@ from __future__ import annotations
 import numpy as np
 
 
+def core_posterior(post: np.ndarray) -> np.ndarray:
+    """The (G, F, K, G, F, K) marginal of a posterior whose trailing axes (after the six) are noise levels."""
+    post = np.asarray(post)
+    return post.sum(axis=tuple(range(6, post.ndim))) if post.ndim > 6 else post
+
+
 def label_probs(post: np.ndarray, alphas) -> tuple[np.ndarray, np.ndarray]:
-    """(m, 12) goal-label probabilities and (m,) their entropies in bits, from a (G, F, K, G, F, K) posterior."""
+    """(m, 12) goal-label probabilities and (m,) their entropies in bits, from a (G, F, K, G, F, K) posterior
+    (trailing noise axes, if any, are summed out)."""
+    post = core_posterior(post)
     alphas = np.asarray(alphas)
     out = []
     for agent_axes in ((0, 2), (3, 5)):
@@ -24,4 +32,4 @@ def label_probs(post: np.ndarray, alphas) -> tuple[np.ndarray, np.ndarray]:
     return probs, -(probs * np.log2(p)).sum(axis=1)
 
 
-__all__ = ["label_probs"]
+__all__ = ["core_posterior", "label_probs"]

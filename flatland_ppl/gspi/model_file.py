@@ -10,6 +10,15 @@ either as ``OBSERVER = Observer(...)`` (``flatland_ppl.settings.Observer``) or, 
 existed do, by the module constants ``BETA``, ``ACTION_TEMPERATURE``, ``LAPSE``, ``OBJECTIVE_TEMPERATURE``
 and ``OWN_WEIGHT_WHEN_SOCIAL`` (each optional; missing ones take the ``Observer`` defaults).
 
+The observer's noise can also be inferred: ``BETAS``, ``ACTION_TEMPERATURES``, ``LAPSES``,
+``OBJECTIVE_TEMPERATURES`` and ``FORCE_SCALES`` (each optional) declare levels of beta, the action temperature,
+the lapse, the objective temperature and the world's force scale; the model then samples a categorical site of
+that name (``beta``, ``action_temperature``, ``lapse``, ``objective_temperature``, ``force_scale``) indexing them and passes it to the likelihood,
+``likelihood(goals, strengths, alphas, beta=b, lapse=l)``. A declared level list replaces the observer's
+value of that field. A latent beta needs a kernel that is a density over the observed state
+(``Observer(kernel="laplace")`` or ``"mixture"``), since the paper's ``exp(-beta d)`` always prefers the
+smallest beta.
+
 The file is executed with JAX's 64-bit mode on, so constants it builds with ``jnp`` are float64 as the
 likelihood is.
 """
@@ -27,7 +36,9 @@ from flatland_ppl.errors import ModelError
 from flatland_ppl.settings import OBSERVER_RANGES, Observer
 
 ROOT_MODELS = Path(importlib.util.find_spec("flatland_ppl.models").origin).resolve().parent  # the shipped files
-DEFAULT_MODEL = ROOT_MODELS / "gspi.py"
+DEFAULT_MODEL = ROOT_MODELS / "gspi_robust.py"  # the paper's own model is models/gspi.py
+NOISE_GRIDS = {"BETAS": "beta", "ACTION_TEMPERATURES": "action_temperature", "LAPSES": "lapse",
+               "OBJECTIVE_TEMPERATURES": "objective_temperature", "FORCE_SCALES": "force_scale"}
 OBSERVER_CONSTANTS = {"BETA": "beta", "ACTION_TEMPERATURE": "action_temperature", "LAPSE": "lapse",
                       "OBJECTIVE_TEMPERATURE": "objective_temperature",
                       "OWN_WEIGHT_WHEN_SOCIAL": "own_weight_when_social"}
@@ -43,6 +54,12 @@ class ModelFile:
     alphas: tuple[float, ...]
     observer: Observer = Observer()
     strength_range: tuple[float, float] | None = None  # (lo, hi) of continuous strengths; None for a grid
+    noise_grids: tuple[tuple[str, tuple[float, ...]], ...] = ()  # ((site, levels), ...) of latent noise levels
+
+    @property
+    def noise(self) -> dict[str, tuple[float, ...]]:
+        """{site: levels} of the observer's latent noise levels (``beta``, ``action_temperature``, ``lapse``)."""
+        return dict(self.noise_grids)
 
     @property
     def continuous(self) -> bool:
@@ -89,7 +106,7 @@ def _observer(module, path: Path) -> Observer:
 
 
 def load_model_file(path: str | Path | None = None) -> ModelFile:
-    """Import a model file by path (default ``models/gspi.py``) and check that it defines ``model``,
+    """Import a model file by path (default ``models/gspi_robust.py``) and check that it defines ``model``,
     ``STRENGTHS`` or ``STRENGTH_RANGE``, ``ALPHAS`` and a valid observer. The file runs with your rights."""
     import jax
 
@@ -134,7 +151,26 @@ def load_model_file(path: str | Path | None = None) -> ModelFile:
         if any(f <= 0 for f in strengths):
             raise ModelError(f"{path}: STRENGTHS must be positive forces, got {strengths}")
     alphas = _numbers(module, "ALPHAS", path)
-    return ModelFile(path, model, strengths, alphas, _observer(module, path), strength_range)
+    observer = _observer(module, path)
+    noise = []
+    for constant, site in NOISE_GRIDS.items():
+        if not hasattr(module, constant):
+            continue
+        levels = _numbers(module, constant, path)
+        allowed, words = OBSERVER_RANGES[site]
+        bad = [v for v in levels if not allowed(v)]
+        if bad:
+            raise ModelError(f"{path}: {constant} must hold levels {words}, got {bad[0]!r}")
+        if len(set(levels)) != len(levels):
+            raise ModelError(f"{path}: {constant} repeats a level: {levels}")
+        noise.append((site, levels))
+    if noise and strength_range is not None:
+        raise ModelError(f"{path}: latent noise levels ({', '.join(c for c, s in NOISE_GRIDS.items() if s in dict(noise))})"
+                         " are enumerated with a strength grid (STRENGTHS); continuous strengths take a fixed observer")
+    if "beta" in dict(noise) and not observer.normalised:
+        raise ModelError(f"{path}: a latent beta (BETAS) needs a kernel that is a density over the observed state: "
+                         "OBSERVER = Observer(kernel='laplace') or kernel='mixture'")
+    return ModelFile(path, model, strengths, alphas, observer, strength_range, tuple(noise))
 
 
-__all__ = ["DEFAULT_MODEL", "ModelFile", "OBSERVER_CONSTANTS", "ROOT_MODELS", "load_model_file"]
+__all__ = ["DEFAULT_MODEL", "ModelFile", "NOISE_GRIDS", "OBSERVER_CONSTANTS", "ROOT_MODELS", "load_model_file"]

@@ -37,24 +37,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from flatland_ppl.errors import SettingsError
-from flatland_ppl.gspi.contraction import step_log_likelihoods
+from flatland_ppl.gspi.contraction import noisy_step_log_likelihoods
 from flatland_ppl.gspi.labels import label_probs
 from flatland_ppl.gspi.model_file import ModelFile
 from flatland_ppl.gspi.prepare import Prepared, prepare
 from flatland_ppl.gspi.run import ExactRun, prior_grid
-from flatland_ppl.gspi.tables import (
-    Needed,
-    Tables,
-    Transition,
-    complete_step_tables,
-    objective_indices,
-    objective_lists,
-    run_step_jobs,
-    save_tables,
-    stack_step_tables,
-    tables_key,
-    transition_tables,
-)
+from flatland_ppl.gspi.tables import (Needed, Predictions, Tables, Transition, complete_step_tables,
+                                      objective_indices, objective_lists, run_step_jobs, save_tables,
+                                      stack_predictions, stack_step_tables, tables_key, transition_tables)
 from flatland_ppl.inference import smc
 from flatland_ppl.inference.enumerate import EnumerationResult
 from flatland_ppl.physics import N_ACTIONS, Frames, PhysicsParams, SceneSpec, WorldState, reset
@@ -102,7 +92,7 @@ def transitions(frames: Iterable[WorldState], scene: SceneSpec, params: PhysicsP
 
 
 # Gibbs blocks of the rejuvenation moves: each agent's (goal, strength, alpha) drawn jointly, then both agents'
-# goals and alphas jointly (strengths fixed). The last block lets a particle go from "i helps j's goal g" to
+# goals and alphas jointly (strengths fixed); with latent noise levels a last block draws those jointly. The last block lets a particle go from "i helps j's goal g" to
 # "i and j both pursue g" in one move. With the agent blocks alone, SMC (1000 particles) was off the exact
 # goal posterior by up to 0.41 and 0.25 on 2 of 30 test stimuli; with it, by at most 0.073 (benchmarks/pruning.py).
 AGENT_BLOCKS = ((0, 1, 2), (3, 4, 5))
@@ -174,6 +164,7 @@ class OnlineRun(NamedTuple):
     alive_fraction: np.ndarray  # (T,) fraction of the grid's hypotheses not pruned when the step was assimilated
     warmup_seconds: float  # starting the workers and compiling the filter, before the first frame was read
     settings: SMCSettings
+    predictions: Predictions | None = None  # the predicted next states, when the observer's force scale needs them
 
     @property
     def complete(self) -> bool:
@@ -211,17 +202,26 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
     table_settings = prepared.tables
     prune_margin = settings.prune_margin
 
+    noise_grids, state_dims = prepared.noise_grids, prepared.state_dims
+    velocity_weight = table_settings.velocity_weight
+    blocks = GIBBS_BLOCKS + ((tuple(range(6, 6 + len(noise_grids))),) if noise_grids else ())
+
+    def needed(alive):
+        core = alive.any(axis=tuple(range(6, alive.ndim))) if alive.ndim > 6 else alive
+        return needed_entries(core, *objective_index, alphas, observer.own_weight_when_social, n_objectives)
+
     with jax.enable_x64(True):
         @jax.jit
         def contract(tables, alive):
-            return masked_step_log_likelihood(step_log_likelihoods(tables, alphas, observer)[0], alive)
+            step = noisy_step_log_likelihoods(tables, alphas, observer, noise_grids, state_dims=state_dims,
+                                              velocity_weight=velocity_weight)
+            return masked_step_log_likelihood(step[0], alive)
 
         workers = max(1, execution.workers or os.cpu_count() or 1)
         lookahead = max(1, settings.lookahead or 2 * workers)
         alive = np.isfinite(log_prior)  # hypotheses the prior rules out are never computed
         pruning = prune_margin is not None
-        latest = {"needed": needed_entries(alive, *objective_index, alphas, observer.own_weight_when_social,
-                                           n_objectives) if pruning else None}
+        latest = {"needed": needed(alive) if pruning else None}
         slots = threading.Semaphore(lookahead)  # steps handed to the workers and not yet assimilated
         stopping = threading.Event()
         received: list[WorldState] = []
@@ -237,7 +237,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                     yield scene, params, tr, table_settings, latest["needed"]
 
         step_kw = dict(ess_threshold=settings.ess_threshold, resampler=settings.resampler, n_sweeps=settings.sweeps,
-                       blocks=GIBBS_BLOCKS)
+                       blocks=blocks)
         key, init_key = jax.random.split(rng_key)
         state = smc.init(init_key, log_prior, settings.particles)
         results, step_seconds, filter_seconds, alive_fraction = [], [], [], []
@@ -254,6 +254,12 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                      "delta_own": jnp.zeros((2, 1, F, n_objectives, G)),
                      "delta_other": jnp.zeros((2, 1, F, n_objectives, G)),
                      "own_objective": own, "help_objective": helped, "hinder_objective": hindered}
+            if table_settings.keep_predictions:
+                n, m = len(scene.entities), len(agents)
+                dummy.update(prediction_arrays((np.zeros((N_ACTIONS, N_ACTIONS, F, F, n, 2)),
+                                                np.zeros((N_ACTIONS, N_ACTIONS, F, F, n, 2)),
+                                                np.zeros((N_ACTIONS, N_ACTIONS, F, F, m), np.int64),
+                                                np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(m, np.int64))))
             jax.block_until_ready(smc.step(jax.random.PRNGKey(0), state, contract(dummy, jnp.asarray(alive)),
                                            **step_kw))
             started = time.perf_counter()  # the wall time counts from the first frame read
@@ -264,13 +270,14 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                 tables = {"distance": r[1][None], "action_values": r[2][:, None], "delta_own": r[3][:, None],
                           "delta_other": r[4][:, None], "own_objective": own, "help_objective": helped,
                           "hinder_objective": hindered}
+                if r[6] is not None:
+                    tables.update(prediction_arrays(r[6]))
                 key, sub = jax.random.split(key)
                 alive_fraction.append(float(alive.mean()))
                 state, info = smc.step(sub, state, contract(tables, jnp.asarray(alive)), **step_kw)
                 if pruning:
                     alive = prune(alive, np.asarray(state.log_target), prune_margin)
-                    latest["needed"] = needed_entries(alive, *objective_index, alphas,
-                                                      observer.own_weight_when_social, n_objectives)
+                    latest["needed"] = needed(alive)
                 slots.release()
                 post = smc.particle_posterior(state)
                 for name, value in (("posteriors", post), ("log_evidence", state.log_evidence), ("ess", info.ess),
@@ -297,10 +304,16 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                     ground_truth=ground_truth, metadata={"name": "online", "created_by": "flatland infer --method smc"})
     result = OnlineRun(prepared, run, tables, stim, log_prior, (tables.steps + 1) * params.decision_seconds,
                        np.array(step_seconds), np.array(filter_seconds), time.perf_counter() - started,
-                       tuple(r[7] for r in results), np.array(alive_fraction), started - warming, settings)
+                       tuple(r[7] for r in results), np.array(alive_fraction), started - warming, settings,
+                       stack_predictions(results))
     if result.complete:
         _save(result, execution.cache_dir)
     return result
+
+
+def prediction_arrays(step_predictions: tuple) -> dict:
+    """One step's predicted next states (as ``_step_tables`` returns them) as contraction inputs of one step."""
+    return {f"prediction_{k}": jnp.asarray(v)[None] for k, v in zip(Predictions._fields, step_predictions)}
 
 
 def _ready(_) -> bool:
@@ -312,7 +325,8 @@ def _save(result: OnlineRun, cache_dir: Path | None) -> None:
     """The complete tables into the cache ``--method enum`` reads (when the stimulus ended on a decision step)."""
     stim = result.stimulus
     if cache_dir is not None and stim.n_frames % stim.params.frames_per_decision == 0:
-        save_tables(Path(cache_dir) / f"tables_{tables_key(stim, result.prepared.tables)}.npz", result.tables)
+        save_tables(Path(cache_dir) / f"tables_{tables_key(stim, result.prepared.tables)}.npz", result.tables,
+                    result.predictions)
 
 
 def complete_tables(result: OnlineRun, execution: Execution = Execution(progress=False)) -> OnlineRun:
@@ -324,14 +338,15 @@ def complete_tables(result: OnlineRun, execution: Execution = Execution(progress
     steps = [k for k, n in enumerate(result.computed) if not n.is_everything()]
     jobs = [(stim, int(result.tables.steps[k]), settings, result.computed[k].complement()) for k in steps]
     rest = run_step_jobs(jobs, workers=execution.workers, desc="tables skipped online", progress=execution.progress)
-    t = result.tables
+    t, pred = result.tables, result.predictions
     parts = []
     for k, step in enumerate(t.steps):
+        step_pred = None if pred is None else tuple(field[k] for field in pred)
         partial = (int(step), t.distance[k], t.action_values[:, k], t.delta_own[:, k], t.delta_other[:, k],
-                   tuple(t.seconds[k]), None, result.computed[k])
+                   tuple(t.seconds[k]), step_pred, result.computed[k])
         parts.append(complete_step_tables(partial, rest[int(step)]) if int(step) in rest else partial)
     full = stack_step_tables(parts, stim.scene)
-    completed = result._replace(tables=full, computed=tuple(p[7] for p in parts))
+    completed = result._replace(tables=full, computed=tuple(p[7] for p in parts), predictions=stack_predictions(parts))
     _save(completed, execution.cache_dir)
     return completed
 
@@ -343,9 +358,13 @@ def offline_exact(result: OnlineRun, execution: Execution = Execution(progress=F
     are completed first (``complete_tables``; pass the completed result in to avoid computing them twice)."""
     result = complete_tables(result, execution)
     prepared, log_prior = result.prepared, result.log_prior
+    arrays = dict(result.tables._asdict())
+    if result.predictions is not None:
+        arrays.update({f"prediction_{k}": v for k, v in result.predictions._asdict().items()})
     with jax.enable_x64(True):
-        step_ll = np.asarray(step_log_likelihoods({k: jnp.asarray(v) for k, v in result.tables._asdict().items()},
-                                                  prepared.model.alphas, prepared.observer))
+        step_ll = np.asarray(noisy_step_log_likelihoods(
+            {k: jnp.asarray(v) for k, v in arrays.items()}, prepared.model.alphas, prepared.observer,
+            prepared.noise_grids, state_dims=prepared.state_dims, velocity_weight=prepared.tables.velocity_weight))
     running = np.logaddexp.reduce((log_prior[None] + np.cumsum(step_ll, axis=0)).reshape(len(step_ll), -1), axis=1)
     joint = log_prior + step_ll.sum(axis=0)
     log_ev = float(np.logaddexp.reduce(joint.ravel()))

@@ -13,14 +13,12 @@ from pathlib import Path
 from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from flatland_ppl.errors import ModelError
-from flatland_ppl.gspi.contraction import step_log_likelihoods
 from flatland_ppl.gspi.model_file import ModelFile
 from flatland_ppl.gspi.prepare import Prepared, prepare
-from flatland_ppl.gspi.tables import Tables, compute_tables
+from flatland_ppl.gspi.tables import Tables, compute_tables, compute_tables_with_predictions
 from flatland_ppl.inference.enumerate import EnumerationError, EnumerationResult, enumerate_model
 from flatland_ppl.inference.importance import NullLikelihood
 from flatland_ppl.physics.stimulus import Stimulus
@@ -32,8 +30,8 @@ class ExactRun(NamedTuple):
 
     prepared: Prepared
     enumeration: EnumerationResult  # in the model file's site order
-    log_joint: np.ndarray  # (G, F, K, G, F, K) log p(H, x), GSPI's axis order
-    step_log_likelihoods: np.ndarray  # (T, G, F, K, G, F, K) log L_t(H)
+    log_joint: np.ndarray  # (G, F, K, G, F, K, *levels) log p(H, x), GSPI's axis order (noise levels last)
+    step_log_likelihoods: np.ndarray  # (T, G, F, K, G, F, K, *levels) log L_t(H)
     times: np.ndarray  # (T,) seconds at the end of each used decision step
     tables: Tables
 
@@ -55,12 +53,19 @@ def enumerate_checked(prepared: Prepared, likelihood) -> tuple[EnumerationResult
     if sorted(result.sites) != sorted(expected):
         raise ModelError(f"{mf.path}: the model's latent sites are {list(result.sites)}; GSPI expects exactly "
                          f"{expected}")
-    want = {"goal": prepared.n_goals, "strength": len(mf.strengths), "alpha": len(mf.alphas)}
     for site, support in zip(result.sites, result.supports):
-        kind = site.split("_")[0]
-        if len(support) != want[kind]:
-            raise ModelError(f"{mf.path}: site {site!r} has {len(support)} values; it indexes a grid of {want[kind]}")
+        want = site_size(prepared, site)
+        if len(support) != want:
+            raise ModelError(f"{mf.path}: site {site!r} has {len(support)} values; it indexes a grid of {want}")
     return result, np.transpose(result.log_joint, [result.sites.index(s) for s in expected])
+
+
+def site_size(prepared: Prepared, site: str) -> int:
+    """How many values a GSPI site indexes: goals, strength levels, alpha levels or noise levels."""
+    if site in prepared.noise_grids:
+        return len(prepared.noise_grids[site])
+    kind = site.split("_")[0]
+    return {"goal": prepared.n_goals, "strength": len(prepared.model.strengths), "alpha": len(prepared.model.alphas)}[kind]
 
 
 def prior_grid(prepared: Prepared) -> np.ndarray:
@@ -85,13 +90,13 @@ def run_exact(stimulus: Stimulus, model: ModelFile | str | Path | None = None, *
                          "cannot sum over: use importance sampling or SMC (flatland_ppl.gspi.continuous)")
     prior_grid(prepared)  # checks the model file's sites before any planning
     with jax.enable_x64(True):
-        lik = prepared.likelihood(lambda: compute_tables(stimulus, prepared.tables, execution))
+        compute = compute_tables_with_predictions if prepared.tables.keep_predictions else compute_tables
+        lik = prepared.likelihood(lambda: compute(stimulus, prepared.tables, execution))
         result, joint = enumerate_checked(prepared, lik)
         tables = lik.host_tables()
-        step_ll = np.asarray(step_log_likelihoods({k: jnp.asarray(v) for k, v in tables._asdict().items()},
-                                                  mf.alphas, prepared.observer))
+        step_ll = np.asarray(lik.step_log_likelihoods())
     times = (tables.steps + 1) * stimulus.params.decision_seconds
     return ExactRun(prepared, result, joint, step_ll, times, tables)
 
 
-__all__ = ["ExactRun", "enumerate_checked", "prior_grid", "run_exact"]
+__all__ = ["ExactRun", "enumerate_checked", "prior_grid", "run_exact", "site_size"]

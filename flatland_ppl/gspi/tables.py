@@ -286,8 +286,20 @@ def complete_step_tables(partial: tuple, rest: tuple) -> tuple:
     from_rest = b.entries[..., None]  # the rest recomputes, with every goal, whatever it was asked for
     values, d_own, d_other = (np.where(from_rest, rest[k], partial[k]) for k in (2, 3, 4))
     seconds = tuple(x + y for x, y in zip(partial[5], rest[5]))
-    return (partial[0], dist, values, d_own, d_other, seconds, None, Needed.everything(*a.entries.shape[1:],
-                                                                                         a.own_goals.shape[1]))
+    predictions = None
+    if partial[6] is not None and rest[6] is not None:  # the predicted next states, by strength pair as the distance
+        pairs = a.pairs[None, None, :, :]
+        predictions = tuple(np.where(pairs.reshape(pairs.shape + (1,) * (p.ndim - 4)), p, r) for p, r in
+                            zip(partial[6][:3], rest[6][:3])) + tuple(partial[6][3:])
+    return (partial[0], dist, values, d_own, d_other, seconds, predictions,
+            Needed.everything(*a.entries.shape[1:], a.own_goals.shape[1]))
+
+
+def stack_predictions(results: list) -> Predictions | None:
+    """The Predictions of several decision steps from ``_step_tables`` results (None when not kept)."""
+    if not results or any(r[6] is None for r in results):
+        return None
+    return Predictions(*(np.stack([r[6][k] for r in results]) for k in range(len(Predictions._fields))))
 
 
 def stack_step_tables(results: list, scene: SceneSpec) -> Tables:
@@ -358,8 +370,12 @@ def _compute(stim: Stimulus, settings: TableSettings, execution: Execution) -> t
         raise ModelError(f"GSPI needs exactly 2 agents; the stimulus has {len(stim.scene.agent_indices)}")
     if cache_dir is not None:
         path = Path(cache_dir) / f"tables_{tables_key(stim, settings)}.npz"
-        if path.exists():
-            with np.load(path, allow_pickle=False) as data:
+        # tables kept with their predictions serve a request without them too (the same arrays, bit for bit)
+        superset = Path(cache_dir) / f"tables_{tables_key(stim, replace(settings, keep_predictions=True))}.npz"
+        for candidate in dict.fromkeys((path, superset)):
+            if not candidate.exists():
+                continue
+            with np.load(candidate, allow_pickle=False) as data:
                 pred_keys = [_PREDICTION_PREFIX + k for k in Predictions._fields] if settings.keep_predictions else []
                 if set(Tables._fields) | set(pred_keys) <= set(data.files):  # else: an older layout, recompute
                     tables = Tables(**{k: data[k] for k in Tables._fields})

@@ -53,9 +53,12 @@ class SMCInfo(NamedTuple):
 
 
 def init(rng_key: jax.Array, log_prior: jnp.ndarray, n_particles: int) -> SMCState:
-    """N particles drawn exactly from the prior grid, equal weights."""
+    """N particles drawn exactly from the prior grid, equal weights (by the inverse CDF, so the memory is one
+    grid, not particles x grid)."""
     log_prior = jnp.asarray(log_prior, dtype=jnp.float64)
-    flat = jax.random.categorical(rng_key, log_prior.reshape(-1), shape=(n_particles,))
+    cdf = jnp.cumsum(jnp.exp(log_prior.reshape(-1) - logsumexp(log_prior)))
+    u = jax.random.uniform(rng_key, (n_particles,), dtype=jnp.float64) * cdf[-1]
+    flat = jnp.minimum(jnp.searchsorted(cdf, u, side="right"), log_prior.size - 1)
     particles = jnp.stack(jnp.unravel_index(flat, log_prior.shape), axis=-1).astype(jnp.int32)
     return SMCState(particles, jnp.full(n_particles, -np.log(n_particles), dtype=jnp.float64),
                     jnp.zeros((), dtype=jnp.float64), log_prior)

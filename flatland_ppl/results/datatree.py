@@ -34,11 +34,24 @@ def run_attrs(prepared: Prepared) -> dict:
 
 def physical_draws(indices: dict, prepared: Prepared) -> dict:
     """{site: (1, draws)} in physical units: grid indices of strength and alpha sites become forces and
-    alpha values; goal sites stay indices."""
+    alpha values, noise levels their values (beta, action temperature, lapse); goal sites stay indices."""
     mf = prepared.model
-    units = {"strength": np.asarray(mf.strengths), "alpha": np.asarray(mf.alphas)}
-    return {site: (units[site.split("_")[0]][ix] if site.split("_")[0] in units else np.asarray(ix))[None, :]
-            for site, ix in indices.items()}
+
+    def unit(site):
+        if site in prepared.noise_grids:
+            return np.asarray(prepared.noise_grids[site])
+        return {"strength": np.asarray(mf.strengths), "alpha": np.asarray(mf.alphas)}.get(site.split("_")[0])
+
+    return {site: (np.asarray(ix) if unit(site) is None else unit(site)[ix])[None, :] for site, ix in indices.items()}
+
+
+def _noise_variables(summary: GSPISummary) -> tuple[dict, dict]:
+    """The exact posterior of each latent noise level as (variables, coordinates) of a Dataset."""
+    data, coords = {}, {}
+    for site, levels, probs in summary.noise:
+        data[f"{site}_prob"] = ((f"{site}_level",), np.asarray(probs))
+        coords[f"{site}_level"] = list(levels)
+    return data, coords
 
 
 def _posterior_tree(draws: dict, prepared: Prepared):
@@ -59,8 +72,10 @@ def from_exact(run: ExactRun, summary: GSPISummary, *, draws: int, seed: int):
     idx = np.unravel_index(flat, result.posterior.shape)
     dt = _posterior_tree(physical_draws({site: support[ix] for site, support, ix
                                          in zip(result.sites, result.supports, idx)}, prepared), prepared)
+    noise_data, noise_coords = _noise_variables(summary)
     exact = xr.Dataset(
         {
+            **noise_data,
             "goal_label_prob": (("agent", "goal_label"), summary.goal_label_probs),
             "goal_entropy_bits": (("agent",), summary.goal_entropy_bits),
             "strength_prob": (("agent", "strength"), summary.strength_probs),
@@ -70,7 +85,7 @@ def from_exact(run: ExactRun, summary: GSPISummary, *, draws: int, seed: int):
         },
         coords={"agent": list(summary.agent_names), "goal_label": list(GENERIC_LABELS),
                 "strength": list(prepared.model.strengths), "relation": list(RELATIONS),
-                "comparison": list(COMPARISONS), "time": summary.timeline_times},
+                "comparison": list(COMPARISONS), "time": summary.timeline_times, **noise_coords},
         attrs={"log_evidence": summary.log_evidence, "strength_difference_mean": summary.strength_difference_mean,
                "model_file": str(prepared.model.path)},
     )
@@ -114,12 +129,13 @@ def from_online(run: OnlineRun, summary: GSPISummary, offline: GSPISummary | Non
     dt["smc"] = xr.DataTree(xr.Dataset(data, coords=coords, attrs={"n_particles": int(final.particles.shape[0]),
                                                                    "model_file": str(prepared.model.path)}))
     if offline is not None:
+        noise_data, noise_coords = _noise_variables(offline)
         dt["exact"] = xr.DataTree(xr.Dataset(
-            {"goal_label_prob": (("agent", "goal_label"), offline.goal_label_probs),
+            {**noise_data, "goal_label_prob": (("agent", "goal_label"), offline.goal_label_probs),
              "relationship_prob": (("relation",), offline.relationship_probs),
              "strength_comparison_prob": (("comparison",), offline.strength_comparison_probs),
              "timeline_goal_label_prob": (("time", "agent", "goal_label"), offline.timeline_probs)},
-            coords={**coords, "relation": list(RELATIONS), "comparison": list(COMPARISONS)},
+            coords={**coords, "relation": list(RELATIONS), "comparison": list(COMPARISONS), **noise_coords},
             attrs={"log_evidence": offline.log_evidence}))
     return dt
 

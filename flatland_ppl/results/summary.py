@@ -6,7 +6,10 @@
   adversarial if either agent hinders, else friendly if either helps, else neutral;
 - the strength difference E[f_i - f_j] (Eq. 10) and P(stronger / same / weaker);
 - the filtered goal-label posterior after every decision step: which goal each agent is seen to pursue
-  over time (Eqs. 6-7, online form); and the log evidence.
+  over time (Eqs. 6-7, online form); and the log evidence;
+- the posterior of the observer's latent noise levels (beta, the action temperature, the lapse), when the
+  model file declares them;
+- ties as ties: the most probable answers within ``vocabulary.TIE_TOLERANCE`` of each other are all named.
 
 ``summarise(run)`` reads any run of the GSPI wing (``ExactRun``, ``OnlineRun``); the continuous-strength
 runs are summarised by ``flatland_ppl.results.particles``.
@@ -18,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flatland_ppl.gspi.labels import label_probs
-from flatland_ppl.vocabulary import COMPARISONS, RELATIONS, pair_relationship
+from flatland_ppl.gspi.labels import core_posterior, label_probs
+from flatland_ppl.vocabulary import COMPARISONS, RELATIONS, pair_relationship, top_choices
 
 
 @dataclass(frozen=True)
@@ -37,6 +40,7 @@ class GSPISummary:
     timeline_times: np.ndarray  # (T,) seconds at the end of each used decision step
     timeline_probs: np.ndarray  # (T, m, 12) filtered goal-label posterior
     map_hypothesis: dict
+    noise: tuple = ()  # ((site, levels, probabilities), ...) of the observer's latent noise levels
 
 
 def summarise(run) -> GSPISummary:
@@ -49,34 +53,68 @@ def summarise(run) -> GSPISummary:
         p = run.prepared
         return summarise_grid(run.log_joint, run.step_log_likelihoods, strengths=p.model.strengths,
                               alphas=p.model.alphas, agent_names=p.agent_names, goal_labels=p.goal_labels,
-                              times=run.times)
+                              times=run.times, noise_grids=p.noise_grids)
     if isinstance(run, OnlineRun):
         p = run.prepared
         posts = np.asarray(run.smc.posteriors)
         return summarise_posterior(posts[-1], log_evidence=float(run.smc.log_evidence[-1]),
                                    timeline_probs=np.array([label_probs(q, p.model.alphas)[0] for q in posts]),
                                    strengths=p.model.strengths, alphas=p.model.alphas, agent_names=p.agent_names,
-                                   goal_labels=p.goal_labels, times=run.times)
+                                   goal_labels=p.goal_labels, times=run.times, noise_grids=p.noise_grids)
     raise TypeError(f"summarise: expected an ExactRun or an OnlineRun, got {type(run).__name__} (continuous "
                     "strengths: flatland_ppl.results.particles.summarise_particles)")
 
 
 def summarise_grid(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, alphas, agent_names, goal_labels,
-                   times: np.ndarray) -> GSPISummary:
-    """Summaries from the log joint over (g_i, f_i, alpha_i, g_j, f_j, alpha_j) and the per-step log-lik."""
+                   times: np.ndarray, noise_grids: dict | None = None) -> GSPISummary:
+    """Summaries from the log joint over (g_i, f_i, alpha_i, g_j, f_j, alpha_j, *noise levels) and the per-step
+    log-likelihoods (T, ...)."""
     log_ev = float(np.logaddexp.reduce(joint_grid.ravel()))
     # filtered posterior after each step: prior x the likelihood of the steps so far
     log_prior = joint_grid - step_ll.sum(axis=0)
-    cumulative = np.cumsum(step_ll, axis=0) + log_prior[None]
-    timeline = [label_probs(np.exp(c - np.logaddexp.reduce(c.ravel())), alphas)[0] for c in cumulative]
+    if joint_grid.ndim > 6:  # noise levels: the filtered posterior in JAX, their axes summed out step by step
+        timeline = [label_probs(p, alphas)[0] for p in _filtered_core_posteriors(log_prior, step_ll)]
+    else:
+        cumulative = np.cumsum(step_ll, axis=0) + log_prior[None]
+        timeline = [label_probs(np.exp(c - np.logaddexp.reduce(c.ravel())), alphas)[0] for c in cumulative]
     return summarise_posterior(np.exp(joint_grid - log_ev), log_evidence=log_ev, timeline_probs=np.array(timeline),
                                strengths=strengths, alphas=alphas, agent_names=agent_names, goal_labels=goal_labels,
-                               times=times)
+                               times=times, noise_grids=noise_grids)
+
+
+def _filtered_core_posteriors(log_prior: np.ndarray, step_ll: np.ndarray) -> np.ndarray:
+    """p(g_i, f_i, alpha_i, g_j, f_j, alpha_j | x_{1:t}) for every t, (T, G, F, K, G, F, K), from a grid with
+    trailing noise axes (a scan over the steps: the full grid is never held once per step)."""
+    import jax
+    import jax.numpy as jnp
+    from jax.scipy.special import logsumexp
+
+    with jax.enable_x64(True):
+        @jax.jit
+        def core(prior, steps):
+            def step(cumulative, ll):
+                cumulative = cumulative + ll
+                p = jnp.exp(cumulative - logsumexp(cumulative))
+                return cumulative, p.sum(axis=tuple(range(6, p.ndim)))
+
+            return jax.lax.scan(step, prior, steps)[1]
+
+        return np.asarray(core(jnp.asarray(log_prior), jnp.asarray(step_ll)))
 
 
 def summarise_posterior(post: np.ndarray, *, log_evidence: float, timeline_probs: np.ndarray, strengths, alphas,
-                        agent_names, goal_labels, times: np.ndarray) -> GSPISummary:
-    """Summaries of a posterior grid (G, F, K, G, F, K) from any engine (enumeration, SMC particles)."""
+                        agent_names, goal_labels, times: np.ndarray, noise_grids: dict | None = None) -> GSPISummary:
+    """Summaries of a posterior grid (G, F, K, G, F, K, *noise levels) from any engine (enumeration, SMC
+    particles); ``noise_grids`` names the trailing axes' levels ({site: levels}, in axis order)."""
+    noise_grids = dict(noise_grids or {})
+    full = np.asarray(post)
+    if full.ndim != 6 + len(noise_grids):
+        raise ValueError(f"summarise_posterior: a posterior of {full.ndim} axes for 6 sites and noise levels "
+                         f"{sorted(noise_grids)}")
+    noise = tuple((site, tuple(levels), tuple(float(x) for x in full.sum(
+        axis=tuple(a for a in range(full.ndim) if a != 6 + k))))
+        for k, (site, levels) in enumerate(noise_grids.items()))
+    post = core_posterior(full)
     probs, entropy = label_probs(post, alphas)
     alphas_arr, f = np.asarray(alphas), np.asarray(strengths)
     rel = np.zeros(3)
@@ -99,22 +137,36 @@ def summarise_posterior(post: np.ndarray, *, log_evidence: float, timeline_probs
     return GSPISummary(tuple(agent_names), tuple(tuple(g) for g in goal_labels), probs, entropy, rel, tuple(strengths),
                        np.stack([post.sum(axis=(0, 2, 3, 4, 5)), post.sum(axis=(0, 1, 2, 3, 5))]),
                        float((pf * diff).sum()), comparison, float(log_evidence), np.asarray(times),
-                       np.asarray(timeline_probs), map_h)
+                       np.asarray(timeline_probs), map_h, noise)
+
+
+def most_probable(labels, probs) -> str:
+    """The most probable answer, or "tie: a | b" when several are within ``TIE_TOLERANCE`` of each other."""
+    top = top_choices(probs)
+    return labels[top[0]] if len(top) == 1 else "tie: " + " | ".join(labels[k] for k in top)
 
 
 def plain_language(s: GSPISummary) -> list[str]:
-    """One line per finding, e.g. "orange: goal 'ball → blue' p = .81"."""
+    """One line per finding, e.g. "orange: goal 'ball → blue' p = .81" (a tie names every tied answer)."""
     lines = []
     for k, name in enumerate(s.agent_names):
-        j = int(np.argmax(s.goal_label_probs[k]))
-        lines.append(f"{name}: goal '{s.goal_labels[k][j]}' p = {_p(s.goal_label_probs[k, j])} "
+        top = top_choices(s.goal_label_probs[k])
+        what = (f"goal '{s.goal_labels[k][top[0]]}'" if len(top) == 1 else
+                "goal tied between " + " and ".join(f"'{s.goal_labels[k][j]}'" for j in top))
+        lines.append(f"{name}: {what} p = {_p(s.goal_label_probs[k, top[0]])} "
                      f"(entropy {max(0.0, float(s.goal_entropy_bits[k])):.2f} bits)")
-    r = int(np.argmax(s.relationship_probs))
-    lines.append(f"{s.agent_names[0]}–{s.agent_names[1]}: {RELATIONS[r]} p = {_p(s.relationship_probs[r])}")
-    c = int(np.argmax(s.strength_comparison_probs))
-    word = {0: f"{s.agent_names[0]} stronger", 1: "equally strong", 2: f"{s.agent_names[1]} stronger"}[c]
-    lines.append(f"{word} p = {_p(s.strength_comparison_probs[c])}; "
+    top = top_choices(s.relationship_probs)
+    lines.append(f"{s.agent_names[0]}–{s.agent_names[1]}: {' or '.join(RELATIONS[r] for r in top)}"
+                 f"{' (tie)' if len(top) > 1 else ''} p = {_p(s.relationship_probs[top[0]])}")
+    words = {0: f"{s.agent_names[0]} stronger", 1: "equally strong", 2: f"{s.agent_names[1]} stronger"}
+    top = top_choices(s.strength_comparison_probs)
+    lines.append(f"{' or '.join(words[c] for c in top)}{' (tie)' if len(top) > 1 else ''} "
+                 f"p = {_p(s.strength_comparison_probs[top[0]])}; "
                  f"E[f_{s.agent_names[0]} - f_{s.agent_names[1]}] = {s.strength_difference_mean:+.1f}")
+    for site, levels, probs in s.noise:
+        mean = float(np.dot(levels, probs))
+        best = int(np.argmax(probs))
+        lines.append(f"observer: {site.replace('_', ' ')} {levels[best]:g} p = {_p(probs[best])} (mean {mean:.3g})")
     lines.append(f"log evidence = {s.log_evidence:.2f}")
     return lines
 
@@ -131,15 +183,18 @@ def to_json(s: GSPISummary) -> dict:
         "agents": {
             name: {
                 "goal_probs": dict(zip(s.goal_labels[k], map(float, s.goal_label_probs[k]))),
-                "map_goal": s.goal_labels[k][int(np.argmax(s.goal_label_probs[k]))],
+                "map_goal": most_probable(s.goal_labels[k], s.goal_label_probs[k]),
                 "goal_entropy_bits": float(s.goal_entropy_bits[k]),
                 "strength_probs": {f"{f:g}": float(p) for f, p in zip(s.strengths, s.strength_probs[k])},
             } for k, name in enumerate(s.agent_names)
         },
         "relationship": dict(zip(RELATIONS, map(float, s.relationship_probs))),
+        "map_relationship": most_probable(RELATIONS, s.relationship_probs),
         "strength": {"pair": list(s.agent_names), "expected_difference": s.strength_difference_mean,
                      **{f"p_{c}": float(p) for c, p in zip(COMPARISONS, s.strength_comparison_probs)}},
         "map_hypothesis": s.map_hypothesis,
+        "observer_posterior": {site: {f"{level:g}": p for level, p in zip(levels, probs)}
+                               for site, levels, probs in s.noise},
         "timeline": {"times": s.timeline_times.tolist(),
                      "labels": {name: list(s.goal_labels[k]) for k, name in enumerate(s.agent_names)},
                      "probs": {name: s.timeline_probs[:, k].tolist() for k, name in enumerate(s.agent_names)}},

@@ -20,8 +20,10 @@ def test_cli_infer_tiny(tiny_stimulus_path, tmp_path, capsys):
     assert "goal '" in printed and "log evidence" in printed
     summary = json.loads((out / "summary.json").read_text())
     assert summary["schema"] == "flatland-gspi-summary/1"
-    assert summary["observer"] == {"beta": 20.0, "action_temperature": 0.05, "lapse": 0.05,
-                                   "objective_temperature": 0.05, "own_weight_when_social": 0.0}
+    from flatland_ppl.gspi.model_file import load_model_file
+
+    assert summary["observer"] == load_model_file().observer.to_dict()
+    assert set(summary["observer_posterior"]) >= {"beta", "action_temperature", "lapse"}
     assert summary["budget"] == {"simulations": 6, "depth": 2, "stride": 1, "seed": 0}
     for agent in summary["agents"].values():
         assert len(agent["goal_probs"]) == 12 and sum(agent["goal_probs"].values()) == pytest.approx(1.0)
@@ -42,7 +44,8 @@ def test_observer_flags_override_the_model_file(tiny_stimulus_path, tmp_path):
     runs = {}
     for name, flags in (("default", []), ("vague", ["--beta", "2", "--lapse", "0.3"])):
         out = tmp_path / name
-        assert main(["infer", str(tiny_stimulus_path), "--out", str(out), *TINY, "--draws", "50", *flags]) == 0
+        assert main(["infer", str(tiny_stimulus_path), "--out", str(out), *TINY, "--draws", "50",
+                     "--model", "models/gspi.py", *flags]) == 0
         runs[name] = json.loads((out / "summary.json").read_text())
     assert runs["vague"]["observer"]["beta"] == 2.0 and runs["vague"]["observer"]["lapse"] == 0.3
     assert runs["vague"]["observer"]["action_temperature"] == 0.05  # unset flags keep the model file's
@@ -81,7 +84,8 @@ def test_cli_smc_writes_online_and_offline_outputs(tiny_stimulus_path, tmp_path,
     assert "steps/s" in printed and "log evidence: SMC" in printed
     summary = json.loads((out / "summary.json").read_text())
     assert summary["method"] == "smc" and len(summary["smc"]["ess"]) == load_stimulus(tiny_stimulus_path).n_decisions
-    assert abs(summary["log_evidence"] - summary["offline"]["log_evidence"]) < 0.3
+    # the default model's 518,400 hypotheses: the SMC estimate's sd is about 0.23 nats with 3000 particles here
+    assert abs(summary["log_evidence"] - summary["offline"]["log_evidence"]) < 1.0
     for name in ("posterior.nc", "posterior.png", "timeline.png", "smc_diagnostics.png"):
         assert (out / name).stat().st_size > 0
     import arviz as az

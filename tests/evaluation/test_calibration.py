@@ -120,7 +120,9 @@ def test_one_tiny_sbc_step_gives_pits_in_the_unit_interval(tmp_path):
     summary, result = summarise(run), run.enumeration
     ranked = pit_values(result, summary, stim.ground_truth, np.random.default_rng(0), with_probs=True)
     sites = [f"{kind}_{name}" for name in NAMES for kind in ("goal", "strength", "alpha")]
-    assert list(ranked) == sites + ["goal_label_orange", "goal_label_purple", "relationship", "strength_comparison"]
+    noise = list(load_model_file().noise)  # the default model file infers the observer's noise levels too
+    assert noise and list(ranked) == sites + noise + ["goal_label_orange", "goal_label_purple", "relationship",
+                                                      "strength_comparison"]
     indices = stim.ground_truth["generator"]["prior_indices"]
     for name, r in ranked.items():
         p = np.asarray(r["probs"])

@@ -29,11 +29,14 @@ def write(tmp_path, text, name="m.py"):
     return path
 
 
-def test_the_default_model_file_is_the_shipped_one():
+def test_the_default_model_file_is_the_robust_one_and_the_papers_stays():
     mf = load_model_file()
-    assert mf.path == DEFAULT_MODEL and DEFAULT_MODEL.name == "gspi.py" and DEFAULT_MODEL.parent.name == "models"
+    assert mf.path == DEFAULT_MODEL and DEFAULT_MODEL.name == "gspi_robust.py" and DEFAULT_MODEL.parent.name == "models"
     assert mf.strengths == (20.0, 30.0, 45.0) and mf.alphas == (-1.0, 0.0, 1.0) and not mf.continuous
-    assert mf.observer == Observer()
+    assert mf.observer.normalised and mf.observer.own_weight_when_social > 0
+    assert set(mf.noise) >= {"beta", "action_temperature", "lapse"}
+    paper = load_model_file(DEFAULT_MODEL.parent / "gspi.py")
+    assert paper.observer == Observer() and paper.noise == {}  # the paper's observer, for exact reproduction
 
 
 def test_the_observer_is_declared_by_an_object_or_by_constants(tmp_path):

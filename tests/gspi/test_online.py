@@ -51,13 +51,14 @@ def test_transitions_are_the_decision_states(tiny):
 
 def test_online_smc_agrees_with_exact_enumeration_on_a_real_stimulus(tiny, online_tiny):
     """Goal-label, relationship and strength marginals within 0.03 of the exact answer after every step, and
-    log evidence within 0.1, with 20000 particles; the offline answer equals `flatland infer --method enum`."""
+    log evidence within 0.35 (4 sd: over 30 seeds the first step's estimate alone has sd 0.086 on the default
+    model's 518,400 hypotheses) with 20000 particles; the offline answer equals `flatland infer --method enum`."""
     exact, exact_ev = offline_exact(online_tiny)
     offline, online = summarise(exact), summarise(online_tiny)
     np.testing.assert_allclose(online.timeline_probs, offline.timeline_probs, atol=0.03)
     np.testing.assert_allclose(online.relationship_probs, offline.relationship_probs, atol=0.03)
     np.testing.assert_allclose(online.strength_probs, offline.strength_probs, atol=0.03)
-    np.testing.assert_allclose(np.asarray(online_tiny.smc.log_evidence), exact_ev, atol=0.1)
+    np.testing.assert_allclose(np.asarray(online_tiny.smc.log_evidence), exact_ev, atol=0.35)
     enum = summarise(run_exact(load_stimulus(tiny), budget=BUDGET, execution=ONE_WORKER))
     np.testing.assert_allclose(offline.goal_label_probs, enum.goal_label_probs, atol=1e-9)
     assert offline.log_evidence == pytest.approx(enum.log_evidence, abs=1e-9)

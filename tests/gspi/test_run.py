@@ -85,3 +85,9 @@ def test_prepare_refuses_what_gspi_cannot_read(small):
         prepare(default_scene(), small, observer={"temperature": 1.0})
     with pytest.raises(SettingsError, match=r"lapse = 1.0 must be in \[0, 1\)"):
         prepare(default_scene(), small, observer={"lapse": 1.0})
+
+
+def test_a_latent_noise_level_cannot_be_fixed_by_an_override():
+    with pytest.raises(ModelError, match="beta is a latent site of this model file"):
+        prepare(default_scene(), None, observer={"beta": 5.0})
+    assert prepare(default_scene(), None, observer={"own_weight_when_social": 0.5}).observer.own_weight_when_social == 0.5

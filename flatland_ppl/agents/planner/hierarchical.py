@@ -21,7 +21,7 @@ from flatland_ppl.agents.goals import Goal
 from flatland_ppl.agents.planner.mcts import MCTSConfig, SearchResult, search
 from flatland_ppl.agents.planner.potentials import Objective, Potential
 from flatland_ppl.errors import SettingsError
-from flatland_ppl.physics import N_ACTIONS, Action, SceneSpec, WorldState, simulator
+from flatland_ppl.physics import DEFAULT_PARAMS, N_ACTIONS, Action, PhysicsParams, SceneSpec, WorldState, simulator
 
 DISTANCE_SCALE = 1.0  # R(s, g) = phi_g(s) / DISTANCE_SCALE
 
@@ -84,17 +84,19 @@ def candidate_objectives(scene: SceneSpec, slot: int, minds: tuple[AgentMind, ..
 
 
 def query_objective(scene: SceneSpec, state: WorldState, slot: int, objective: Objective, strength: float,
-                    rng_key: np.random.Generator, *, config: PlannerConfig) -> tuple[Potential, SearchResult]:
+                    rng_key: np.random.Generator, *, config: PlannerConfig,
+                    params: PhysicsParams = DEFAULT_PARAMS) -> tuple[Potential, SearchResult]:
     """One motion-planner query: the deduplicable unit of work (agent, objective, strength, state)."""
     actor = scene.agent_indices[slot]
     potential = Potential(scene, actor, objective, state.positions, state.attached)
-    result = search(simulator(scene), state, slot, strength, potential, rng_key, config=config.mcts)
+    result = search(simulator(scene, params), state, slot, strength, potential, rng_key, config=config.mcts)
     return potential, result
 
 
 def plan(scene: SceneSpec, state: WorldState, slot: int, minds: tuple[AgentMind, ...],
-         rng_key: np.random.Generator, *, config: PlannerConfig = PlannerConfig()) -> PlanResult:
-    """The hierarchical planner for agent ``slot`` at ``state``."""
+         rng_key: np.random.Generator, *, config: PlannerConfig = PlannerConfig(),
+         params: PhysicsParams = DEFAULT_PARAMS) -> PlanResult:
+    """The hierarchical planner for agent ``slot`` at ``state`` (in a world with physics ``params``)."""
     agents = scene.agent_indices
     me = minds[slot]
     objectives = candidate_objectives(scene, slot, minds)
@@ -109,7 +111,8 @@ def plan(scene: SceneSpec, state: WorldState, slot: int, minds: tuple[AgentMind,
     r_now = {j: r(state.positions, state.attached) for j, r in own_r.items()}
     values, by_objective, subgoals, transitions = [], [], [], 0
     for obj in objectives:
-        potential, result = query_objective(scene, state, slot, obj, me.strength, rng_key, config=config)
+        potential, result = query_objective(scene, state, slot, obj, me.strength, rng_key, config=config,
+                                            params=params)
         transitions += result.n_transitions
         end = result.best_state
         u = 0.0

@@ -1,0 +1,93 @@
+"""What the enlarged hypothesis grid of the default model file costs (issue #12): exact enumeration of the
+demo stimulus with the paper's model file (8,100 hypotheses) and with the default one (the same grid times
+the observer's latent noise levels), as a user runs it.
+
+Each model file is run ``--repeat`` times as ``flatland infer docs/demo/stimulus.npz --model M --quiet``, each
+time into a fresh folder (so the likelihood tables are computed afresh: the same work for both model files),
+and timed as a whole process; then, in this process and on tables computed once, the part that differs is
+timed on its own: enumeration with the model file (the contraction over every noise level included) and the
+summary (the filtered posterior after every step). Target: the default costs at most 1.2 x the paper's.
+
+Usage:  .venv/bin/python benchmarks/bench_grid.py --workers 2 --repeat 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from results_io import save_result
+
+HERE = Path(__file__).parent
+ROOT = HERE.parent
+STIMULUS = ROOT / "docs" / "demo" / "stimulus.npz"
+MODELS = {"paper": ROOT / "models" / "gspi.py", "default": ROOT / "models" / "gspi_robust.py"}
+FLATLAND = Path(sys.executable).with_name("flatland")
+
+
+def whole_runs(model: Path, repeat: int, workers: int) -> list[float]:
+    out = []
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as folder:
+            started = time.perf_counter()
+            subprocess.run([str(FLATLAND), "infer", str(STIMULUS), "--model", str(model), "--out", folder,
+                            "--workers", str(workers), "--quiet"], check=True)
+            out.append(time.perf_counter() - started)
+    return out
+
+
+def parts(workers: int) -> dict:
+    """In one process: the tables once, then each model file's enumeration and summary on them."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from flatland_ppl.gspi.run import run_exact
+    from flatland_ppl.physics.stimulus import load_stimulus
+    from flatland_ppl.results.summary import summarise
+    from flatland_ppl.settings import Execution
+
+    stim = load_stimulus(STIMULUS)
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        execution = Execution(workers=workers, cache_dir=Path(cache), progress=False)
+        started = time.perf_counter()
+        run_exact(stim, MODELS["default"], execution=execution)  # computes and caches the tables (and predictions)
+        out["tables_and_first_run_seconds"] = time.perf_counter() - started
+        for name, model in MODELS.items():
+            started = time.perf_counter()
+            run = run_exact(stim, model, execution=execution)
+            enumerated = time.perf_counter()
+            summarise(run)
+            out[name] = {"hypotheses": int(run.log_joint.size), "enumeration_seconds": enumerated - started,
+                         "summary_seconds": time.perf_counter() - enumerated,
+                         "grid_shape": list(run.log_joint.shape)}
+    return out
+
+
+def main(args):
+    runs = {name: whole_runs(model, args.repeat, args.workers) for name, model in MODELS.items()}
+    medians = {name: statistics.median(v) for name, v in runs.items()}
+    result = {
+        "stimulus": str(STIMULUS.relative_to(ROOT)), "models": {k: str(v.relative_to(ROOT)) for k, v in MODELS.items()},
+        "whole_run_seconds": runs, "median_seconds": medians, "ratio": medians["default"] / medians["paper"],
+        "target_ratio": 1.2, "parts": parts(args.workers), "workers": args.workers, "repeat": args.repeat,
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        "command": f"benchmarks/bench_grid.py --workers {args.workers} --repeat {args.repeat}",
+    }
+    save_result("grid_speed", result)
+    print(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workers", type=int, default=os.cpu_count())
+    parser.add_argument("--repeat", type=int, default=3)
+    main(parser.parse_args())
