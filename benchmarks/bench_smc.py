@@ -12,7 +12,8 @@ Runs (each from cold worker processes):
 For every run: the filter alone (the contraction of a step's tables and the SMC step), the fraction of the
 planner queries computed online, the seconds ``complete_tables`` then needs for the exact offline answer,
 and the agreement of the online posterior with that exact one.
-Usage:  .venv/bin/python benchmarks/bench_smc.py --workers 2
+``--model``: the model file (default: the default one, ``models/gspi_robust.py``); ``--name``: the result's name.
+Usage:  .venv/bin/python benchmarks/bench_smc.py --workers 2 [--model models/gspi.py --name smc_speed_paper]
 """
 
 import argparse
@@ -20,6 +21,7 @@ import json
 import os
 import platform
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -30,6 +32,8 @@ from flatland_ppl.gspi.model_file import load_model_file
 from flatland_ppl.gspi.online import SMCSettings, complete_tables, offline_exact, run_online, stimulus_frames
 from flatland_ppl.results.summary import summarise
 from flatland_ppl.settings import Execution, SearchBudget
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def paced(stim):
@@ -80,7 +84,7 @@ def one(stim, mf, *, simulations, depth, workers, particles, margin, video_speed
 
 def main(args):
     stim = demo_stimulus()
-    mf = load_model_file(None)
+    mf = load_model_file(args.model)
     kw = dict(workers=args.workers, particles=args.particles)
     rows = [one(stim, mf, simulations=48, depth=4, margin=30.0, **kw),
             one(stim, mf, simulations=48, depth=4, margin=30.0, video_speed=True, **kw),
@@ -91,9 +95,11 @@ def main(args):
         "video_steps_per_second": 1.0 / stim.params.decision_seconds, "particles": args.particles,
         "truth": stim.ground_truth["outcomes"]["goal_labels"], "runs": rows, "workers": args.workers,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
-        "command": f"benchmarks/bench_smc.py --workers {args.workers} --particles {args.particles}",
+        "model": str(mf.path.relative_to(ROOT)) if mf.path.is_relative_to(ROOT) else str(mf.path),
+        "command": f"benchmarks/bench_smc.py --workers {args.workers} --particles {args.particles}"
+                   + (f" --model {args.model} --name {args.name}" if args.model else ""),
     }
-    save_result("smc_speed", out)
+    save_result(args.name, out)
     print(json.dumps(out, indent=1))
 
 
@@ -102,4 +108,6 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--particles", type=int, default=1000)
+    parser.add_argument("--model", default=None, help="model file (default: the default model file)")
+    parser.add_argument("--name", default="smc_speed", help="result name under benchmarks/results/")
     main(parser.parse_args())

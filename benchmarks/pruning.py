@@ -8,6 +8,8 @@ whether the final MAP hypothesis survives, the exact posterior mass the pruned h
 the largest change of a final site marginal (goal, strength or alpha of either agent).
 For the default margin, SMC (1000 particles) on the pruned target and on the full one, against exact, and on
 the pruned target with the per-agent Gibbs blocks only (without the joint goals-and-alphas block).
+The replay uses the paper's model file (``models/gspi.py``): its hypotheses are the six sites the pruning acts
+on, without the observer-noise sites of the default.
 Usage:  .venv/bin/python benchmarks/pruning.py --n 30 --workers 2
 """
 
@@ -38,6 +40,7 @@ from flatland_ppl.settings import Execution
 jax.config.update("jax_enable_x64", True)  # this script is an entry point: it chooses JAX's precision
 
 WORK = Path(__file__).parent / "work" / "accuracy"
+MODEL = Path(__file__).parent.parent / "models" / "gspi.py"
 MARGINS = (10.0, 20.0, 30.0, 50.0)
 DEFAULT = 30.0
 
@@ -81,7 +84,7 @@ def smc_timeline(key, log_prior, lls, alphas, blocks=GIBBS_BLOCKS):
 
 def main(args):
     generate(WORK / "stimuli", n=args.n, seed=200, config=GeneratorConfig(), workers=args.workers, progress=False)
-    mf = load_model_file(None)
+    mf = load_model_file(MODEL)
     settings = TableSettings(strengths=mf.strengths)
     rows = []
     paths = sorted((WORK / "stimuli").glob("stim_*.npz"))[:args.n]
@@ -137,7 +140,7 @@ def main(args):
                "max": float(np.max([r["smc_agent_blocks_max_abs_error"] for r in rows]))},
            "rows": rows,
            "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
-           "command": f"benchmarks/pruning.py --n {args.n} --workers {args.workers}"}
+           "model": "models/gspi.py", "command": f"benchmarks/pruning.py --n {args.n} --workers {args.workers}"}
     save_result("pruning", out)
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
 

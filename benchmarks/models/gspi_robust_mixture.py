@@ -4,6 +4,6 @@ K = (1 - eps) beta^D exp(-beta d) + eps broad_beta^D exp(-broad_beta d), eps 0.0
 """
 
 from flatland_ppl import Observer
-from flatland_ppl.models.gspi_robust import *
+from flatland_ppl.models.gspi_robust import *  # noqa: F403  (the default, with another kernel)
 
 OBSERVER = Observer(kernel="mixture", own_weight_when_social=0.25)

@@ -4,8 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flatland_ppl.cli.options import (HelpFormatter, add_quiet, add_workers, fraction, non_negative, positive,
-                                      probability_below_one)
+from flatland_ppl.cli.options import (
+    HelpFormatter,
+    add_quiet,
+    add_workers,
+    fraction,
+    non_negative,
+    positive,
+    probability_below_one,
+)
 
 
 def fraction_below_one(text: str) -> float:
@@ -53,7 +60,6 @@ def add_generate(sub) -> None:
 
 def cmd_generate(args) -> int:
     from flatland_ppl.agents.generator import GeneratorConfig, generate
-
     from flatland_ppl.agents.mismatch import Mismatch
 
     mismatch = Mismatch(action_temperature=args.action_temperature, lapse=args.lapse, mass_spread=args.mass_spread,

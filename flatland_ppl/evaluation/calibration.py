@@ -66,8 +66,8 @@ from pathlib import Path
 import numpy as np
 
 from flatland_ppl.agents.generator import GeneratorConfig, make_stimulus, sample_setup
-from flatland_ppl.agents.mismatch import Mismatch
 from flatland_ppl.agents.goals import personal_goals
+from flatland_ppl.agents.mismatch import Mismatch
 from flatland_ppl.agents.planner.hierarchical import AgentMind, PlannerConfig
 from flatland_ppl.agents.planner.mcts import MCTSConfig
 from flatland_ppl.errors import ModelError, SettingsError

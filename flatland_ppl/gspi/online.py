@@ -42,9 +42,21 @@ from flatland_ppl.gspi.labels import label_probs
 from flatland_ppl.gspi.model_file import ModelFile
 from flatland_ppl.gspi.prepare import Prepared, prepare
 from flatland_ppl.gspi.run import ExactRun, prior_grid
-from flatland_ppl.gspi.tables import (Needed, Predictions, Tables, Transition, complete_step_tables,
-                                      objective_indices, objective_lists, run_step_jobs, save_tables,
-                                      stack_predictions, stack_step_tables, tables_key, transition_tables)
+from flatland_ppl.gspi.tables import (
+    Needed,
+    Predictions,
+    Tables,
+    Transition,
+    complete_step_tables,
+    objective_indices,
+    objective_lists,
+    run_step_jobs,
+    save_tables,
+    stack_predictions,
+    stack_step_tables,
+    tables_key,
+    transition_tables,
+)
 from flatland_ppl.inference import smc
 from flatland_ppl.inference.enumerate import EnumerationResult
 from flatland_ppl.physics import N_ACTIONS, Frames, PhysicsParams, SceneSpec, WorldState, reset

@@ -48,7 +48,7 @@ def test_uniform_model_has_the_known_brier_and_no_correlation():
 
 def test_scores_match_hand_computation():
     goal = np.full((2, 12), 0.05)
-    goal[0, 3], goal[0, 5], goal[1, 8], goal[1, 0] = 0.35, 0.15, 0.25, 0.25  # agent 1: tie, first index wins
+    goal[0, 3], goal[0, 5], goal[1, 8], goal[1, 0] = 0.35, 0.15, 0.25, 0.25  # agent 1: a tie of 0 and 8
     a = Judgement(goal, np.array([0.5, 0.3, 0.2]), np.array([0.6, 0.3, 0.1]))
     b = Judgement(np.full((2, 12), 1 / 12), np.array([0.2, 0.2, 0.6]), np.array([0.2, 0.2, 0.6]))
     t = TARGETS[:2]
@@ -60,8 +60,9 @@ def test_scores_match_hand_computation():
     # strength: P(stronger) - P(weaker) = 0.5, -0.4 against the signs +1, -1
     assert s["strength_r"] == pytest.approx(1.0) and s["strength_accuracy"] == 1.0
     assert s["strength_brier"] == pytest.approx(((0.4**2 + 0.3**2 + 0.1**2) + (0.2**2 + 0.2**2 + 0.4**2)) / 2)
-    # goal: agent 0 of a is right (3), agent 1 of a picks label 0 (truth 8), b's uniform picks 0 (truth 11, 10)
-    assert s["goal_accuracy"] == pytest.approx(1 / 4)
+    # goal: agent 0 of a is right (3): 1; agent 1 of a ties 0 and 8 (truth 8): 1/2; b's uniform ties all 12
+    # labels (truths 11, 10): 1/12 each
+    assert s["goal_accuracy"] == pytest.approx((1 + 1 / 2 + 1 / 12 + 1 / 12) / 4)
     onehot = np.zeros((2, 2, 12))
     onehot[0, 0, 3] = onehot[0, 1, 8] = onehot[1, 0, 11] = onehot[1, 1, 10] = 1
     probs = np.stack([a.goal_probs, b.goal_probs])

@@ -8,8 +8,13 @@ import numpy as np
 import pytest
 
 from flatland_ppl.errors import ModelError
-from flatland_ppl.gspi.contraction import (log_kernel, noise_combinations, noisy_step_log_likelihoods,
-                                           sample_kernel_noise, step_log_likelihoods)
+from flatland_ppl.gspi.contraction import (
+    log_kernel,
+    noise_combinations,
+    noisy_step_log_likelihoods,
+    sample_kernel_noise,
+    step_log_likelihoods,
+)
 from flatland_ppl.gspi.model_file import load_model_file
 from flatland_ppl.inference import brute_force, enumerate_model
 from flatland_ppl.results.summary import plain_language, summarise_posterior, to_json
