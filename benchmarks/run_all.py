@@ -1,4 +1,4 @@
-"""Run every benchmark (long: about two hours on 2 cores) and regenerate benchmarks/RESULTS.md."""
+"""Run every benchmark (long: about five hours on 2 cores) and regenerate benchmarks/RESULTS.md."""
 
 import subprocess
 import sys
@@ -12,11 +12,12 @@ COMMANDS = [
     ["bench_gspi.py"],
     ["accuracy.py", "--n", "30"],
     ["bench_smc.py"],
+    ["bench_smc.py", "--model", "models/gspi.py", "--name", "smc_speed_paper"],
     ["pruning.py", "--n", "30"],
     ["bench_continuous.py"],
     ["paper_comparison.py"],
     ["calibration.py", "--n", "100", "--model", "models/gspi.py"],
-    ["robustness.py", "--n", "30", "--seed", "2027"],
+    ["robustness.py", "--n", "30", "--seed", "2027", "--model", "mixture=benchmarks/models/gspi_robust_mixture.py"],
     ["bench_grid.py", "--repeat", "3"],
     ["calibration.py", "--n", "100", "--model", "models/gspi_robust.py", "--issue", "issue #12",
      "--results-dir", "benchmarks/work/calibration_robust", "--figure", "docs/results/calibration_robust_ecdf_pit.png"],

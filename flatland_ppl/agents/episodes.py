@@ -25,14 +25,14 @@ class Episode(NamedTuple):
 
 def run_episode(scene: SceneSpec, minds: tuple[AgentMind, ...], rng_key: np.random.Generator, *,
                 n_decisions: int = 100, config: PlannerConfig = PlannerConfig(), params: PhysicsParams = DEFAULT_PARAMS,
-                perturb: Callable[[WorldState, np.random.Generator], WorldState] | None = None,
+                perturb: Callable[[WorldState, WorldState, np.random.Generator], WorldState] | None = None,
                 progress=None) -> Episode:
     """Simulate ``n_decisions`` steps of planning agents with the given minds, in a world with physics
     ``params`` (the agents plan with the same physics).
 
-    ``perturb(state, rng)``, when given, is applied to the world's state at every decision boundary (process
-    noise: the world goes on from the perturbed state, which is what the decision step's last frame records);
-    its random stream is one of its own, spawned after the agents'."""
+    ``perturb(before, after, rng)``, when given, replaces the world's state ``after`` a decision step that began
+    at ``before`` (process noise: the world goes on from the returned state, which is what the decision step's
+    last frame records); its random stream is one of its own, spawned after the agents'."""
     agents = scene.agent_indices
     if len(minds) != len(agents):
         raise SettingsError(f"the scene has {len(agents)} agents, got {len(minds)} minds")
@@ -58,7 +58,7 @@ def run_episode(scene: SceneSpec, minds: tuple[AgentMind, ...], rng_key: np.rand
             labels = tuple(tuple(o.label(scene, agents[k]) for o in r.objectives) for k, r in enumerate(results))
         step = world.advance(acts, strengths, record=True)  # planners use their own simulator
         if perturb is not None:
-            state = perturb(world.snapshot(), noise_key)
+            state = perturb(state, world.snapshot(), noise_key)
             world.restore(state)
             step = Frames(*(np.concatenate([f[:-1], np.asarray(v)[None]]) for f, v in zip(step, state)))
         frames.append(step)

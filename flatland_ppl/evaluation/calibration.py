@@ -23,13 +23,14 @@ The generative process simulated here (``simulate_from_prior``) is the one GSPI 
    own weight ``OWN_WEIGHT_WHEN_SOCIAL`` if that alpha is not 0, else 1;
 4. the agents act with ``flatland_ppl.agents.episodes.run_episode`` under the planner the observer assumes: the
    model file's action temperature, lapse and objective temperature (the drawn levels where the model
-   file makes them latent sites), and the MCTS simulations and depth that inference uses; with a kernel that
-   is a density over the state (``Observer.kernel`` "laplace" or "mixture") the observed state at every
-   decision boundary deviates from the simulated one as that kernel says, at the drawn beta
-   (``kernel_noise``), and the world goes on from it; with a force scale the world's pushes are that much
-   stronger than the strength levels. The episode is packaged by ``generate.make_stimulus`` (a
-   ``GeneratorConfig`` subclass carries that planner); the ground truth holds the raw prior indices in
-   ``ground_truth["generator"]["prior_indices"]``.
+   file makes them latent sites), and the MCTS simulations and depth that inference uses. The observed state
+   after each decision step is the one the likelihood models (``observed_step``), and the world goes on
+   from it: with a force scale c the pushes move it c times as far from the passive motion as the nominal
+   strengths would (the linear reading of the likelihood; the agents plan with the nominal strengths, as
+   the observer's tables assume), and with a kernel that is a density over the state (``Observer.kernel``
+   "laplace" or "mixture") it deviates as that kernel says, at the drawn beta. The episode is packaged by
+   ``generate.make_stimulus`` (a ``GeneratorConfig`` subclass carries that planner); the ground truth holds
+   the raw prior indices in ``ground_truth["generator"]["prior_indices"]``.
 Each stimulus is seeded by ``SeedSequence([seed, index])`` alone (``streams``), so it does not depend on the
 number of workers or the order they finish in.
 
@@ -67,7 +68,6 @@ import numpy as np
 
 from flatland_ppl.agents.generator import GeneratorConfig, make_stimulus, sample_setup
 from flatland_ppl.agents.goals import personal_goals
-from flatland_ppl.agents.mismatch import Mismatch
 from flatland_ppl.agents.planner.hierarchical import AgentMind, PlannerConfig
 from flatland_ppl.agents.planner.mcts import MCTSConfig
 from flatland_ppl.errors import ModelError, SettingsError
@@ -219,9 +219,9 @@ def simulate_from_prior(mf, index: int, seed: int, *, duration: float = 3.0, sim
     minds = minds_from_hypothesis(scene, hypothesis, mf)
     observer = mf.observer.replace(**{site: levels[hypothesis[site]] for site, levels in mf.noise.items()})
     config = replace(config, action_temperature=observer.action_temperature, lapse=observer.lapse,
-                     objective_temperature=observer.objective_temperature,
-                     mismatch=Mismatch(force_scale=observer.force_scale))  # the world's pushes, as the observer reads
-    perturb = kernel_noise(scene, observer, prepared.tables.velocity_weight) if observer.normalised else None
+                     objective_temperature=observer.objective_temperature)
+    perturb = (observed_step(scene, observer, prepared.tables.velocity_weight, [m.strength for m in minds])
+               if observer.normalised or observer.force_scale != 1 else None)
     stim = make_stimulus(scene, minds, rngs["episode"], config, seed=seed, index=index, name=f"sbc_{index:05d}",
                          perturb=perturb)
     truth = dict(stim.ground_truth)
@@ -230,27 +230,41 @@ def simulate_from_prior(mf, index: int, seed: int, *, duration: float = 3.0, sim
     return replace(stim, ground_truth=truth, metadata={**stim.metadata, "created_by": "flatland calibration"})
 
 
-def kernel_noise(scene, observer, velocity_weight: float):
-    """``run_episode``'s process noise drawn from the observer's (normalised) physics kernel: the observed
-    state at each decision boundary deviates from the simulated one as the likelihood assumes. An entity whose
-    noisy position would leave the room or enter a wall keeps its position (the only truncation)."""
+def observed_step(scene, observer, velocity_weight: float, strengths):
+    """``run_episode``'s ``perturb``: the observed state after each decision step as the observer's likelihood
+    models it. With a force scale c the pushes move the world c times as far from its passive motion,
+    s = s_0 + c (s(f) - s_0) in positions and velocities (s(f) the step at the nominal strengths, s_0 the
+    passive step, both agents NOOP), the linear reading of ``contraction.physics_distance``; with a
+    normalised kernel the state then deviates as the kernel says, at the observer's beta. An entity whose
+    new position would leave the room or enter a wall keeps its simulated one (the only truncation)."""
     from flatland_ppl.errors import SceneError
-    from flatland_ppl.gspi.contraction import sample_kernel_noise
+    from flatland_ppl.gspi.contraction import NOOP, sample_kernel_noise
+    from flatland_ppl.physics import DEFAULT_PARAMS, Simulator
     from flatland_ppl.physics.scene import check_position
     from flatland_ppl.physics.stimulus import POSITION_TOLERANCE
     from flatland_ppl.physics.world import frozen_state
 
-    n = len(scene.entities)
+    n, scale = len(scene.entities), float(observer.force_scale)
+    passive_world = Simulator(scene, DEFAULT_PARAMS) if scale != 1 else None
+    noops = [NOOP] * len(scene.agent_indices)
 
-    def perturb(state, rng):
-        dp, dv = sample_kernel_noise(rng, observer, n_entities=n, velocity_weight=velocity_weight)
-        positions = state.positions + dp
+    def perturb(before, after, rng):
+        positions, velocities = np.array(after.positions, dtype=float), np.array(after.velocities, dtype=float)
+        if passive_world is not None:
+            passive_world.restore(before)
+            passive_world.advance(noops, strengths)
+            passive = passive_world.snapshot()
+            positions = passive.positions + scale * (positions - passive.positions)
+            velocities = passive.velocities + scale * (velocities - passive.velocities)
+        if observer.normalised:
+            dp, dv = sample_kernel_noise(rng, observer, n_entities=n, velocity_weight=velocity_weight)
+            positions, velocities = positions + dp, velocities + dv
         for i in range(n):
             try:
-                check_position(scene, i, positions[i], where="kernel noise", tolerance=POSITION_TOLERANCE / 2)
+                check_position(scene, i, positions[i], where="observed step", tolerance=POSITION_TOLERANCE / 2)
             except SceneError:
-                positions[i] = state.positions[i]
-        return frozen_state(positions, state.velocities + dv, state.angles, state.angular_velocities, state.attached)
+                positions[i] = after.positions[i]
+        return frozen_state(positions, velocities, after.angles, after.angular_velocities, after.attached)
 
     return perturb
 

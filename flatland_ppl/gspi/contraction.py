@@ -301,6 +301,13 @@ class GSPILikelihood:
                                                  velocity_weight=self.velocity_weight)
         return self._grid
 
+    def release(self) -> None:
+        """Drop the tables and the contracted grids. JAX's compilation caches keep the callback that fetches the
+        tables, and with it this object, after the run: without this, every run's grids (hundreds of MB with
+        noise sites) would stay in memory for the life of the process."""
+        self._grid = self._steps = self._host_tables = self._host_predictions = None
+        self._tables_fn = None
+
     def __call__(self, goals, strengths, alphas, **noise) -> jnp.ndarray:
         if not (len(goals) == len(strengths) == len(alphas) == 2):
             raise SettingsError("GSPI likelihood takes one goal, strength and alpha index per agent (2 agents)")

@@ -92,9 +92,12 @@ def run_exact(stimulus: Stimulus, model: ModelFile | str | Path | None = None, *
     with jax.enable_x64(True):
         compute = compute_tables_with_predictions if prepared.tables.keep_predictions else compute_tables
         lik = prepared.likelihood(lambda: compute(stimulus, prepared.tables, execution))
-        result, joint = enumerate_checked(prepared, lik)
-        tables = lik.host_tables()
-        step_ll = np.asarray(lik.step_log_likelihoods())
+        try:
+            result, joint = enumerate_checked(prepared, lik)
+            tables = lik.host_tables()
+            step_ll = np.asarray(lik.step_log_likelihoods())
+        finally:
+            lik.release()  # JAX's caches keep the likelihood object: free its arrays
     times = (tables.steps + 1) * stimulus.params.decision_seconds
     return ExactRun(prepared, result, joint, step_ll, times, tables)
 

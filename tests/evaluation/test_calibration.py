@@ -135,3 +135,28 @@ def test_one_tiny_sbc_step_gives_pits_in_the_unit_interval(tmp_path):
     rng = np.random.default_rng(2)
     path = plot_ecdf_pit({"a": rng.uniform(size=30), "b": rng.uniform(size=30) ** 2}, tmp_path / "ecdf.png")
     assert path.stat().st_size > 0
+
+
+def test_observed_step_scales_the_pushes_as_the_likelihood_reads_them():
+    """With a force scale c and no kernel noise, an agent pushing freely (no contact) moves as in a world with c
+    times its strength: the linear reading s_0 + c (s(f) - s_0) is exact for free bodies under linear drag."""
+    from flatland_ppl.evaluation.calibration import observed_step
+    from flatland_ppl.physics import Action, Simulator, default_scene, reset
+    from flatland_ppl.settings import Observer
+
+    scene = default_scene()
+    strengths = [20.0, 30.0]
+    world = Simulator(scene)
+    before = reset(scene)
+    world.restore(before)
+    world.advance([Action.E, Action.NOOP], strengths)
+    after = world.snapshot()
+    world.restore(before)
+    world.advance([Action.E, Action.NOOP], [60.0, 90.0])
+    tripled = world.snapshot()
+    perturb = observed_step(scene, Observer(force_scale=3.0), 0.25, strengths)
+    observed = perturb(before, after, np.random.default_rng(0))
+    np.testing.assert_allclose(observed.positions, tripled.positions, atol=1e-9)
+    np.testing.assert_allclose(observed.velocities, tripled.velocities, atol=1e-9)
+    assert not np.allclose(observed.positions, after.positions)  # the scale did something
+    np.testing.assert_array_equal(observed.attached, after.attached)

@@ -63,6 +63,22 @@ def test_run_exact_is_the_enumeration_in_gspi_axis_order(small, tiny_stimulus, t
     assert run.times.tolist() == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
 
 
+def test_a_finished_run_leaves_no_grid_in_memory(small, tiny_stimulus, tmp_path):
+    """JAX's compilation caches keep the likelihood's table callback after a run; its grids must not stay with
+    it (they grew memory by hundreds of MB per stimulus in a batch with noise sites)."""
+    import gc
+
+    import jax
+
+    execution = Execution(workers=1, progress=False, cache_dir=tmp_path)
+    for _ in range(2):
+        run = run_exact(tiny_stimulus, small, budget=BUDGET, execution=execution)
+        shapes = {run.step_log_likelihoods.shape, run.log_joint.shape}
+        del run
+        gc.collect()
+        assert not [a.shape for a in jax.live_arrays() if a.shape in shapes]
+
+
 def test_prepare_names_agents_labels_and_settles_the_observer(small):
     scene = default_scene()
     prepared = prepare(scene, small, observer={"beta": 5.0, "lapse": None})
