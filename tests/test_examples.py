@@ -15,7 +15,8 @@ def run(script, *args, cwd=None):
 
 
 def test_every_example_has_a_test():
-    tested = {"online_smc.py", "custom_prior.py", "synthetic_humans.py", "continuous_strength.py"}
+    tested = {"online_smc.py", "custom_prior.py", "synthetic_humans.py", "continuous_strength.py",
+              "environment_policy.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} <= tested
 
 
@@ -61,3 +62,14 @@ def test_continuous_strength(tmp_path):
     out = run("continuous_strength.py", "--duration", "0.5", "--particles", "100", "--lattice-levels", "3",
               "--simulations", "4", "--depth", "2", "--workers", "1", "--cache", tmp_path)
     assert "true strengths" in out and "is (adaptive)" in out and "smc" in out and "Pareto k" in out
+
+
+def test_environment_policy(tmp_path):
+    from flatland_ppl.physics.stimulus import load_stimulus
+
+    out = run("environment_policy.py", "--out", tmp_path, "--steps", "6", "--simulations", "4", "--depth", "2",
+              "--workers", "1")
+    assert "Eq. 1 returns: orange" in out and "orange: GSPI reads" in out and "purple: GSPI reads" in out
+    stim = load_stimulus(tmp_path / "chase.npz")
+    assert stim.actions.shape == (6, 2)
+    assert stim.ground_truth["outcomes"]["goal_labels"] == ["approach purple", "self → red"]

@@ -158,27 +158,31 @@ def make_stimulus(scene, minds, rng: np.random.Generator, config: GeneratorConfi
     record = {**mismatch.to_dict(), "agents_action_temperature": tau, "agents_lapse": lapse,
               "mass_scales": [float(x) for x in mass_scales], "world_damping": world_params.damping,
               "world_friction": world_params.friction}
-    agents = scene.agent_indices
-    labels = [goal_label(scene, a, m) for a, m in zip(agents, minds)]
-    truth = {
-        "strengths": [m.strength for m in minds],
-        "goals": [m.goal.to_dict(scene) for m in minds],
-        "alpha": [list(m.alpha) for m in minds],
-        "seed": int(seed),
-        "relationship": pair_relationship(minds[0].alpha[1], minds[1].alpha[0]) if len(minds) == 2 else "n/a",
-        "generator": {"index": index, "config": _jsonable(asdict(config)),
-                      "own_weight": [m.own_weight for m in minds]},
-        "outcomes": {
-            "goal_labels": labels,
-            "success_frame": [int(x) for x in episode.success_frame],
-            "objective_labels": [list(x) for x in episode.objective_labels],
-            "chosen_objective": episode.chosen_objectives.tolist(),
-            "subgoals": [list(s) for s in episode.subgoals],
-        },
-    }
+    truth = ground_truth(scene, minds, seed=seed,
+                         generator={"index": index, "config": _jsonable(asdict(config)),
+                                    "own_weight": [m.own_weight for m in minds]},
+                         outcomes={"success_frame": [int(x) for x in episode.success_frame],
+                                   "objective_labels": [list(x) for x in episode.objective_labels],
+                                   "chosen_objective": episode.chosen_objectives.tolist(),
+                                   "subgoals": [list(s) for s in episode.subgoals]})
     truth["generator"]["world"] = record  # what the world and its recording were (the file keeps the nominal physics)
     return Stimulus(scene=scene, params=DEFAULT_PARAMS, frames=frames, actions=episode.actions,
                     ground_truth=truth, metadata={"name": name or f"stim_{index:05d}", "created_by": "flatland generate"})
+
+
+def ground_truth(scene, minds, *, seed: int | None, generator: dict, outcomes: dict) -> dict:
+    """A stimulus's ground truth from the minds that made it: strengths, goals, alphas, the relationship, each
+    agent's 12-way goal label (``outcomes["goal_labels"]``, before the other ``outcomes``) and ``generator``."""
+    agents = scene.agent_indices
+    return {
+        "strengths": [m.strength for m in minds],
+        "goals": [m.goal.to_dict(scene) for m in minds],
+        "alpha": [list(m.alpha) for m in minds],
+        "seed": None if seed is None else int(seed),
+        "relationship": pair_relationship(minds[0].alpha[1], minds[1].alpha[0]) if len(minds) == 2 else "n/a",
+        "generator": generator,
+        "outcomes": {"goal_labels": [goal_label(scene, a, m) for a, m in zip(agents, minds)], **outcomes},
+    }
 
 
 def demo_stimulus(*, duration: float = 10.0, simulations: int = 100) -> Stimulus:
