@@ -16,7 +16,7 @@ def run(script, *args, cwd=None):
 
 def test_every_example_has_a_test():
     tested = {"online_smc.py", "custom_prior.py", "synthetic_humans.py", "continuous_strength.py",
-              "environment_policy.py"}
+              "environment_policy.py", "import_chase.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} <= tested
 
 
@@ -73,3 +73,11 @@ def test_environment_policy(tmp_path):
     stim = load_stimulus(tmp_path / "chase.npz")
     assert stim.actions.shape == (6, 2)
     assert stim.ground_truth["outcomes"]["goal_labels"] == ["approach purple", "self → red"]
+
+
+def test_import_chase(tmp_path):
+    from flatland_ppl.physics.stimulus import load_stimulus
+
+    out = run("import_chase.py", "--out", tmp_path, "--duration", "3", "--fps", "12")
+    assert "polygon -> circle of equal area" in out and "finite differences" in out
+    assert load_stimulus(tmp_path / "chase.npz").n_frames == 87  # 2.99 s recorded: 29 whole decision steps

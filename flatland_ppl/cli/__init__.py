@@ -19,7 +19,7 @@ from flatland_ppl.cli.evaluate import add_evaluate, add_train_cues
 from flatland_ppl.cli.generate import add_generate
 from flatland_ppl.cli.infer import add_infer
 from flatland_ppl.cli.options import HelpFormatter
-from flatland_ppl.cli.world import add_layouts, add_render, add_simulate
+from flatland_ppl.cli.world import add_import, add_layouts, add_render, add_simulate
 from flatland_ppl.errors import FlatlandError
 
 EXIT_USAGE = 2
@@ -41,8 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                  "them (GSPI). 'flatland COMMAND --help' for each command.")
     parser.add_argument("--version", action="version", version=f"flatland-ppl {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (add_simulate, add_render, add_generate, add_infer, add_layouts, add_demo, add_train_cues,
-                add_evaluate):
+    for add in (add_simulate, add_render, add_import, add_generate, add_infer, add_layouts, add_demo,
+                add_train_cues, add_evaluate):
         add(sub)
     return parser
 

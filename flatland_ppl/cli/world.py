@@ -5,7 +5,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from flatland_ppl.cli.options import HelpFormatter, add_quiet, floats, ints, positions, positive, refuse_file_out
+from flatland_ppl.cli.options import (
+    HelpFormatter,
+    add_quiet,
+    floats,
+    ints,
+    non_negative,
+    positions,
+    positive,
+    refuse_file_out,
+)
 from flatland_ppl.errors import UsageError
 
 
@@ -100,6 +109,47 @@ def cmd_render(args) -> int:
     return 0
 
 
+def add_import(sub) -> None:
+    p = sub.add_parser("import", help="convert trajectories made elsewhere (JSON) into a stimulus file",
+                       formatter_class=HelpFormatter,
+                       description="Convert a flatland-trajectories JSON file (another simulator, a hand-animated "
+                                   "clip, tracked video; the format is documented in "
+                                   "flatland_ppl/physics/trajectories.py) into OUT/NAME.npz: polygons become circles "
+                                   "of equal area, frames are resampled to 30 fps and whole 0.1 s decision steps, "
+                                   "missing velocities are estimated. What was converted is recorded in the file's "
+                                   "metadata; a physically impossible recording is refused with its frame, entity "
+                                   "and reason.")
+    p.add_argument("trajectories", type=Path, help="trajectory file (.json)")
+    p.add_argument("--out", type=Path, default=Path("imported"), help="output folder")
+    p.add_argument("--name", default=None, help="stimulus name and file stem (default: the JSON file's stem)")
+    p.add_argument("--tolerance", type=non_negative, default=0.15,
+                   help="how far an entity may reach into a wall, beyond the room or into another entity (contact "
+                        "slack, at most 0.15)")
+    p.add_argument("--video", action="store_true", help="also render OUT/NAME.mp4")
+    add_quiet(p)
+    p.set_defaults(run=cmd_import)
+
+
+def cmd_import(args) -> int:
+    from flatland_ppl.physics.stimulus import save_stimulus
+    from flatland_ppl.physics.trajectories import load_trajectories
+
+    refuse_file_out(args, "import", "the stimulus is written as OUT/NAME.npz (--name NAME)")
+    if not args.trajectories.is_file():
+        raise UsageError(f"{args.trajectories}: no such file")
+    stim = load_trajectories(args.trajectories, tolerance=args.tolerance,
+                             **({"name": args.name} if args.name else {}))
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / f"{stim.metadata['name']}.npz"
+    save_stimulus(path, stim)
+    print(f"wrote {path} ({stim.n_frames} frames, {stim.duration:.1f} s, {len(stim.scene.entities)} entities)")
+    for note in stim.metadata["import"]:
+        print("  " + "; ".join(f"{k} {v}" for k, v in note.items()))
+    if args.video:
+        render_video(stim, args.out / f"{stim.metadata['name']}.mp4", size=480, trails=0.0, time_bar=True)
+    return 0
+
+
 def add_layouts(sub) -> None:
     p = sub.add_parser("layouts", help="list the named wall layouts", formatter_class=HelpFormatter)
     add_quiet(p)
@@ -115,5 +165,5 @@ def cmd_layouts(args) -> int:
     return 0
 
 
-__all__ = ["add_layouts", "add_render", "add_simulate", "cmd_layouts", "cmd_render", "cmd_simulate", "render_video",
+__all__ = ["add_import", "add_layouts", "add_render", "add_simulate", "cmd_import", "cmd_layouts", "cmd_render", "cmd_simulate", "render_video",
            "save_keyframes"]
