@@ -71,12 +71,18 @@ def test_a_finished_run_leaves_no_grid_in_memory(small, tiny_stimulus, tmp_path)
     import jax
 
     execution = Execution(workers=1, progress=False, cache_dir=tmp_path)
-    for _ in range(2):
-        run = run_exact(tiny_stimulus, small, budget=BUDGET, execution=execution)
-        shapes = {run.step_log_likelihoods.shape, run.log_joint.shape}
-        del run
+
+    def held() -> int:  # live JAX arrays shaped like a run's grids (other tests may hold some of their own)
         gc.collect()
-        assert not [a.shape for a in jax.live_arrays() if a.shape in shapes]
+        return sum(a.shape in shapes for a in jax.live_arrays())
+
+    run = run_exact(tiny_stimulus, small, budget=BUDGET, execution=execution)
+    shapes = {run.step_log_likelihoods.shape, run.log_joint.shape}
+    del run
+    before = held()
+    for _ in range(2):
+        run_exact(tiny_stimulus, small, budget=BUDGET, execution=execution)
+        assert held() == before
 
 
 def test_prepare_names_agents_labels_and_settles_the_observer(small):
