@@ -97,7 +97,10 @@ def section_gspi_speed(r):
 def section_smc_speed(r):
     if not r:
         return []
-    rows = ["## Online SMC speed (issue #5)", "", f"`{r['command']}` on {r['machine']}; the 10 s demo stimulus, "
+    title = "## Online SMC speed (issue #5)" + (" with the paper's model file" if r.get("model") == "models/gspi.py"
+                                                 else "")
+    rows = [title, "", f"`{r['command']}` on {r['machine']}; model file `{r.get('model', 'models/gspi.py')}`; the 10 s "
+            "demo stimulus, "
             f"{r['particles']} particles, the likelihood tables of each step on {r['workers']} worker processes as "
             f"its frames arrive. The video plays {r['video_steps_per_second']:.0f} decision steps per second. "
             "Frames arrive as fast as the filter takes them, or at video speed (a live source: then the rate is "
@@ -128,8 +131,8 @@ def section_pruning(r):
     if not r:
         return []
     rows = ["## Online pruning: what it changes (issue #5)", "",
-            f"`{r['command']}` on {r['machine']}; {r['n']} held-out test stimuli (seed 200), the default model file "
-            "and planner. Pruning is replayed from each stimulus's full tables (it depends only on the exact "
+            f"`{r['command']}` on {r['machine']}; {r['n']} held-out test stimuli (seed 200), the paper's model file "
+            "(`models/gspi.py`) and the default planner. Pruning is replayed from each stimulus's full tables (it depends only on the exact "
             "posterior of the pruned target), and compared with the exact, unpruned posterior. \"timeline\": the "
             "goal-label posterior after every step; \"final marginal\": any site (goal, strength, alpha) at the end.", "",
             "| margin (nats) | planner queries computed online (mean) | largest timeline change (max / median over "
@@ -284,6 +287,7 @@ def main():
     lines += section_gspi_speed(load("gspi_speed.json"))
     lines += section_accuracy(load("accuracy.json"))
     lines += section_smc_speed(load("smc_speed.json"))
+    lines += section_smc_speed(load("smc_speed_paper.json"))
     lines += section_pruning(load("pruning.json"))
     lines += section_continuous(load("continuous_speed.json"))
     lines += section_paper(load("paper_comparison.json"))
