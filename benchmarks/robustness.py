@@ -155,10 +155,11 @@ def plot(result: dict, path: Path) -> Path:
         ax.set_title(title, fontsize=10)
         if key == "confident_errors":
             ax.axhline(0.05, color="0.4", ls="--", lw=0.8)
-    axes[0].legend(fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", fontsize=8, frameon=False)
     fig.suptitle(f"GSPI on stimuli unlike the observer ({result['n']} per condition, seed {result['seed']})",
                  fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 0.9, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
