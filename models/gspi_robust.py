@@ -57,7 +57,8 @@ def uniform(n):
     return dist.Categorical(probs=jnp.ones(n) / n)
 
 
-def model(likelihood):
+def hypothesis_sites(likelihood):
+    """Each agent's goal, strength and alpha sites (the pair at most one social agent); (goals, strengths, alphas)."""
     goals, strengths, alphas = [], [], []
     for k, name in enumerate(likelihood.agent_names):
         goals.append(numpyro.sample(f"goal_{name}", uniform(likelihood.n_goals), infer=ENUM))
@@ -68,6 +69,11 @@ def model(likelihood):
             first_neutral = (alphas[0] == NEUTRAL)[..., None]
             prior = jnp.where(first_neutral, SECOND_ALPHA_IF_FIRST_NEUTRAL, SECOND_ALPHA_IF_FIRST_SOCIAL)
         alphas.append(numpyro.sample(f"alpha_{name}", dist.Categorical(probs=prior), infer=ENUM))
+    return goals, strengths, alphas
+
+
+def model(likelihood):
+    goals, strengths, alphas = hypothesis_sites(likelihood)
     noise = {"beta": numpyro.sample("beta", uniform(len(BETAS)), infer=ENUM),
              "action_temperature": numpyro.sample("action_temperature", uniform(len(ACTION_TEMPERATURES)),
                                                   infer=ENUM),

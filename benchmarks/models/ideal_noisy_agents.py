@@ -6,21 +6,10 @@ most accurate any observer can give on those stimuli (up to the planner's search
 the ceiling of what the motion shows. Used by ``benchmarks/robustness.py``; not a model for users.
 """
 
-import jax.numpy as jnp
 import numpyro
-import numpyro.distributions as dist
 
 from flatland_ppl import Observer
-from flatland_ppl.models.gspi_robust import (  # noqa: F401 (ALPHAS: read)
-    ALPHAS,
-    ENUM,
-    FIRST_ALPHA,
-    NEUTRAL,
-    SECOND_ALPHA_IF_FIRST_NEUTRAL,
-    SECOND_ALPHA_IF_FIRST_SOCIAL,
-    STRENGTHS,
-    uniform,
-)
+from flatland_ppl.models.gspi_robust import ALPHAS, STRENGTHS, hypothesis_sites  # noqa: F401 (read by the loader)
 
 OBSERVER = Observer(kernel="laplace", own_weight_when_social=0.25, beta=80.0, action_temperature=0.3, lapse=0.1,
                     objective_temperature=0.05)
@@ -28,14 +17,4 @@ OBSERVER = Observer(kernel="laplace", own_weight_when_social=0.25, beta=80.0, ac
 
 def model(likelihood):
     """The default's priors over goals, strengths and the pair's social structure; no noise sites."""
-    goals, strengths, alphas = [], [], []
-    for k, name in enumerate(likelihood.agent_names):
-        goals.append(numpyro.sample(f"goal_{name}", uniform(likelihood.n_goals), infer=ENUM))
-        strengths.append(numpyro.sample(f"strength_{name}", uniform(len(STRENGTHS)), infer=ENUM))
-        if k == 0:
-            prior = FIRST_ALPHA
-        else:
-            prior = jnp.where((alphas[0] == NEUTRAL)[..., None], SECOND_ALPHA_IF_FIRST_NEUTRAL,
-                              SECOND_ALPHA_IF_FIRST_SOCIAL)
-        alphas.append(numpyro.sample(f"alpha_{name}", dist.Categorical(probs=prior), infer=ENUM))
-    numpyro.factor("trajectory", likelihood(goals, strengths, alphas))
+    numpyro.factor("trajectory", likelihood(*hypothesis_sites(likelihood)))

@@ -21,6 +21,8 @@ minds as ground truth, as a stimulus that ``flatland infer`` reads: GSPI can int
 from __future__ import annotations
 
 import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
 
 from flatland_ppl.agents.goals import ACTION_COSTS
 from flatland_ppl.agents.planner.hierarchical import DISTANCE_SCALE, AgentMind, PlannerConfig, plan, sample_action
@@ -30,12 +32,6 @@ from flatland_ppl.errors import SettingsError
 from flatland_ppl.physics import DEFAULT_PARAMS, N_ACTIONS, Frames, SceneSpec, Simulator, reset
 
 ENV_NAME = "flatland_v0"
-
-
-def _spaces():
-    from gymnasium import spaces
-
-    return spaces
 
 
 def eq1_reward(scene: SceneSpec, slot: int, minds, before, after, action: int) -> float:
@@ -55,15 +51,7 @@ def eq1_reward(scene: SceneSpec, slot: int, minds, before, after, action: int) -
     return float(reward)
 
 
-def _import_parallel_env():
-    try:
-        from pettingzoo import ParallelEnv
-    except ImportError as e:  # pragma: no cover - a declared dependency
-        raise SettingsError("the Flatland environment needs pettingzoo (pip install pettingzoo)") from e
-    return ParallelEnv
-
-
-class FlatlandParallelEnv(_import_parallel_env()):
+class FlatlandParallelEnv(ParallelEnv):
     """The PettingZoo ``ParallelEnv`` over Flatland (see the module docstring).
 
     ``scene`` and ``minds`` fix the set-up (both or neither); without them each ``reset`` draws one with the
@@ -88,7 +76,6 @@ class FlatlandParallelEnv(_import_parallel_env()):
         self.scene, self.minds = self._fixed or self._draw(np.random.default_rng(0))
         self.possible_agents = [self.scene.entities[i].name for i in self.scene.agent_indices]
         n, m = len(self.scene.entities), len(self.possible_agents)
-        spaces = _spaces()
         self.observation_spaces = {a: spaces.Box(low=-np.inf, high=np.inf, shape=(4 * n + m,), dtype=np.float32)
                                    for a in self.possible_agents}
         self.action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
