@@ -41,7 +41,8 @@ _MODEL_FILES = {}  # per process: model path -> ModelFile (a loaded model file d
 def settings_of(args) -> dict:
     """What a stimulus's result depends on (a results folder holds one setting only)."""
     return {"seed": args.seed, "duration": args.duration, "simulations": args.simulations, "depth": args.depth,
-            "stride": args.stride, "beta": args.beta, "model": str(Path(args.model).resolve())}
+            "stride": args.stride, "beta": args.beta, "model": str(Path(args.model).resolve()),
+            **({"objects": args.objects} if args.objects != 1 else {})}  # left out at 1: folders from before resume
 
 
 def run_one(job) -> tuple[int, float]:
@@ -52,7 +53,8 @@ def run_one(job) -> tuple[int, float]:
         mf = _MODEL_FILES[settings["model"]] = load_model_file(settings["model"])
     started = time.perf_counter()
     stim = simulate_from_prior(mf, index, settings["seed"], duration=settings["duration"],
-                               simulations=settings["simulations"], depth=settings["depth"])
+                               simulations=settings["simulations"], depth=settings["depth"],
+                               objects=settings.get("objects", 1))
     simulated = time.perf_counter()
     rngs = streams(settings["seed"], index)
     run = run_exact(stim, mf, observer={"beta": settings["beta"]} if settings["beta"] is not None else None,
@@ -161,6 +163,7 @@ if __name__ == "__main__":
     parser.add_argument("--simulations", type=int, default=16, help="MCTS simulations (agents and observer)")
     parser.add_argument("--depth", type=int, default=3, help="MCTS depth (agents and observer)")
     parser.add_argument("--stride", type=int, default=1)
+    parser.add_argument("--objects", type=int, default=1, help="objects per scene (1-4)")
     parser.add_argument("--beta", type=float, default=None, help="fix beta (default: the model file's)")
     parser.add_argument("--model", default=str(DEFAULT_MODEL), help="model file (default: the default model file)")
     parser.add_argument("--result-name", default=None,

@@ -1,4 +1,4 @@
-"""Run every benchmark (long: about five hours on 2 cores) and regenerate benchmarks/RESULTS.md."""
+"""Run every benchmark (long: about six hours on 2 cores) and regenerate benchmarks/RESULTS.md."""
 
 import subprocess
 import sys
@@ -21,6 +21,7 @@ COMMANDS = [
     ["bench_grid.py", "--repeat", "3"],
     ["calibration.py", "--n", "100", "--model", "models/gspi_robust.py", "--issue", "issue #12",
      "--results-dir", "benchmarks/work/calibration_robust", "--figure", "docs/results/calibration_robust_ecdf_pit.png"],
+    ["scene_families.py", "--objects", "1", "2", "--n-train", "60", "--n-test", "20", "--chases", "20"],
 ]
 
 for cmd in COMMANDS:

@@ -1,7 +1,8 @@
-"""The words every wing shares: the 12 goal labels, the three relationships, the strength comparisons.
+"""The words every wing shares: the paper's 12 goal labels, the three relationships, the strength comparisons.
 
 - ``GENERIC_LABELS``: the paper's 12 goal options per agent (Figure 4): the agent itself or the ball to each
-  landmark, approaching the other agent or the ball, helping and hindering;
+  landmark, approaching the other agent or the ball, helping and hindering (other scenes and goal types have
+  their own, ``flatland_ppl.agents.goals.generic_goal_labels``);
 - ``RELATIONS`` and ``pair_relationship``: the relationship of a pair (Eq. 9), from both agents' alpha;
 - ``COMPARISONS`` and ``comparison_index``: agent 0's strength against agent 1's (Eq. 10 in words);
 - ``top_choices``: the answers whose probability is within ``TIE_TOLERANCE`` of the most probable one: a

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from flatland_ppl.agents.episodes import run_episode
-from flatland_ppl.agents.goals import Goal, personal_goals
+from flatland_ppl.agents.goals import AVOID, PAPER_GOAL_TYPES, TOUCH, Goal, check_goal_types, personal_goals
 from flatland_ppl.agents.mismatch import Mismatch
 from flatland_ppl.agents.mismatch import streams as mismatch_streams
 from flatland_ppl.agents.planner.hierarchical import AgentMind, PlannerConfig
@@ -29,12 +29,28 @@ from flatland_ppl.physics.build import DEFAULT_ENTITIES
 from flatland_ppl.physics.stimulus import Stimulus, StimulusError, load_stimulus, save_stimulus
 from flatland_ppl.vocabulary import pair_relationship
 
+MAX_OBJECTS = 4
+SCENARIOS = ("random", "chase")
+CHASE_START_GAP = 1.5  # the least gap between the agents when a chase starts (at most AVOID_GAP: not yet safe)
+EXTRA_OBJECTS = (("ball2", "object", "#a0522d"), ("ball3", "object", "#2f6f6f"), ("ball4", "object", "#b8860b"))
+
+
+def scene_entities(objects: int) -> tuple[tuple[str, str, str], ...]:
+    """(name, kind, colour) of the two agents and ``objects`` objects: the paper's three, then more balls."""
+    return DEFAULT_ENTITIES + EXTRA_OBJECTS[:objects - 1]
+
 
 @dataclass(frozen=True)
 class GeneratorConfig:
-    """What the generator samples. Defaults are the paper's set-up: 2 agents, 1 object, 4 landmarks, 10 s."""
+    """What the generator samples. Defaults are the paper's set-up: 2 agents, 1 object, 4 landmarks, 10 s,
+    goals of the paper's two types (``flatland_ppl.agents.goals``)."""
 
     duration: float = 10.0
+    objects: int = 1  # 1..MAX_OBJECTS objects: "ball", then "ball2", "ball3", "ball4"
+    goal_types: tuple[str, ...] = PAPER_GOAL_TYPES  # the goal types personal goals are drawn from (uniformly over instances)
+    # "random": goals, strengths and relationships drawn as below; "chase": one agent (drawn uniformly) approaches
+    # the other, which avoids it, both neutral (the goal types must then include approach and avoid)
+    scenario: str = "random"
     layouts: tuple[str, ...] = tuple(LAYOUTS)
     agent_radius: tuple[float, float] = (0.8, 1.0)
     object_radius: tuple[float, float] = (0.8, 1.2)
@@ -61,6 +77,14 @@ class GeneratorConfig:
         unknown = [n for n in self.layouts if n not in LAYOUTS]
         if unknown:
             raise SettingsError(f"generator: unknown layout(s) {', '.join(unknown)}")
+        if not (isinstance(self.objects, int) and 1 <= self.objects <= MAX_OBJECTS):
+            raise SettingsError(f"generator: objects must be 1..{MAX_OBJECTS}, got {self.objects!r}")
+        object.__setattr__(self, "goal_types", check_goal_types(self.goal_types, "generator: goal types"))
+        if self.scenario not in SCENARIOS:
+            raise SettingsError(f"generator: scenario must be one of {', '.join(SCENARIOS)}, got {self.scenario!r}")
+        if self.scenario == "chase" and not {"approach", "avoid"} <= set(self.goal_types):
+            raise SettingsError("generator: the chase scenario needs the goal types approach and avoid "
+                                "(--goal-types on,approach,avoid)")
         if self.social not in ("one", "independent"):
             raise SettingsError(f"generator: social must be 'one' or 'independent', got {self.social!r}")
         if self.duration <= 0 or not self.strength_levels or not self.alpha_levels or not self.layouts:
@@ -82,13 +106,18 @@ def goal_reachable(scene, actor: int, goal: Goal, positions) -> bool:
     def connected(p, q_field):
         return dmap.connected(float(dmap.sample(q_field, [p])[0]))
 
+    if goal.kind == AVOID:
+        return True
     if goal.kind == "on":
         lm_field = dmap.field_to_box(scene.landmarks[goal.landmark].lower, scene.landmarks[goal.landmark].upper)
         ok = connected(positions[goal.entity], lm_field)
         if goal.entity != actor:
             ok &= connected(positions[actor], dmap.field_to_point(positions[goal.entity]))
         return bool(ok)
-    return bool(connected(positions[goal.entity], dmap.field_to_point(positions[goal.target])))
+    ok = connected(positions[goal.entity], dmap.field_to_point(positions[goal.target]))
+    if goal.entity != actor:
+        ok &= connected(positions[actor], dmap.field_to_point(positions[goal.entity]))
+    return bool(ok)
 
 
 def sample_setup(rng: np.random.Generator, config: GeneratorConfig):
@@ -96,22 +125,32 @@ def sample_setup(rng: np.random.Generator, config: GeneratorConfig):
     for _ in range(1000):
         layout = str(rng.choice(config.layouts))
         radii = [rng.uniform(*config.agent_radius), rng.uniform(*config.agent_radius),
-                 rng.uniform(*config.object_radius)]
+                 *(rng.uniform(*config.object_radius) for _ in range(config.objects))]
         positions = [tuple(rng.uniform(r + 0.3, 20.0 - r - 0.3, size=2)) for r in radii]
         try:
-            scene = make_scene(layout, positions, radii, entities=DEFAULT_ENTITIES)
+            scene = make_scene(layout, positions, radii, entities=scene_entities(config.objects))
         except SceneError:
             continue
         agents = scene.agent_indices
-        goals = [personal_goals(scene, a)[int(rng.integers(len(personal_goals(scene, a))))] for a in agents]
+        if config.scenario == "chase":
+            chaser = int(rng.integers(2))
+            goals = [Goal(TOUCH, agents[chaser], target=agents[1 - chaser]),
+                     Goal(AVOID, agents[1 - chaser], target=agents[chaser])]
+            goals = goals if chaser == 0 else goals[::-1]
+        else:
+            goals = [_draw(rng, personal_goals(scene, a, config.goal_types)) for a in agents]
         pos = np.array(positions)
         if any(g.achieved(scene, pos) for g in goals):
             continue
+        if config.scenario == "chase" and np.linalg.norm(pos[0] - pos[1]) - radii[0] - radii[1] < CHASE_START_GAP:
+            continue  # a chase starts apart, within the avoider's distance
         if config.require_reachable and not all(goal_reachable(scene, a, g, pos) for a, g in zip(agents, goals)):
             continue
         strengths = [float(rng.choice(config.strength_levels)) for _ in agents]
         m = len(agents)
-        if config.social == "independent":
+        if config.scenario == "chase":
+            alphas = [[0.0] * m for _ in range(m)]
+        elif config.social == "independent":
             alphas = [[0.0 if i == j else float(rng.choice(config.alpha_levels)) for j in range(m)] for i in range(m)]
         else:
             level, who = float(rng.choice(config.alpha_levels)), int(rng.integers(m))
@@ -120,6 +159,10 @@ def sample_setup(rng: np.random.Generator, config: GeneratorConfig):
                       for g, f, a in zip(goals, strengths, alphas))
         return scene, minds
     raise SettingsError("could not sample a valid scene in 1000 tries")
+
+
+def _draw(rng: np.random.Generator, options):
+    return options[int(rng.integers(len(options)))]
 
 
 def stimulus_seed(seed: int, index: int) -> np.random.Generator:
@@ -274,6 +317,9 @@ def _renamed_settings(previous):
     if isinstance(config, dict):
         config = {_RENAMED.get(k, k): v for k, v in config.items()}
         config.setdefault("mismatch", Mismatch().to_dict())  # before mismatches existed
+        config.setdefault("objects", 1)  # before scenes with more objects
+        config.setdefault("goal_types", list(PAPER_GOAL_TYPES))
+        config.setdefault("scenario", "random")
         previous = {**previous, "config": config}
     return previous
 

@@ -26,6 +26,9 @@ def add_train_cues(sub) -> None:
     p.add_argument("--epochs", type=positive(int), default=None,
                    help="LSTM (Cue-3) training epochs (default: LSTMConfig.epochs in "
                         "flatland_ppl/evaluation/cues/lstm.py)")
+    p.add_argument("--goal-types", default=None,
+                   help="comma-separated goal types of the goal labels the cue models answer, as the GOAL_TYPES of "
+                        "the model file they are compared with (default: those the stimuli were generated with)")
     add_quiet(p)
     p.set_defaults(run=cmd_train_cues)
 
@@ -35,7 +38,8 @@ def cmd_train_cues(args) -> int:
     from flatland_ppl.evaluation.cues.train import DEFAULT_EPOCHS, accuracy_table, train_cue_models
 
     epochs = DEFAULT_EPOCHS if args.epochs is None else args.epochs
-    summary = train_cue_models(args.train, args.out, seed=args.seed, epochs=epochs, progress=not args.quiet)
+    summary = train_cue_models(args.train, args.out, seed=args.seed, epochs=epochs, progress=not args.quiet,
+                               goal_types=args.goal_types)
     print(f"trained cue1, cue2, cue3 on {summary['n_stimuli']} stimuli from {args.train}; wrote {args.out}")
     print("training accuracy:")
     print(accuracy_table(summary))

@@ -35,6 +35,12 @@ def add_generate(sub) -> None:
     p.add_argument("--layouts", default=None, help="comma-separated layout names (default: all)")
     p.add_argument("--simulations", type=positive(int), default=d.simulations, help="MCTS simulations per decision")
     p.add_argument("--depth", type=positive(int), default=d.depth, help="MCTS depth (decision steps)")
+    p.add_argument("--objects", type=positive(int), default=d.objects,
+                   help="objects per scene, 1-4 (ball, ball2, ...)")
+    p.add_argument("--goal-types", default=",".join(d.goal_types),
+                   help="comma-separated goal types personal goals are drawn from: on, approach, touch, avoid")
+    p.add_argument("--scenario", choices=("random", "chase"), default=d.scenario,
+                   help="random goals, or chase: one agent approaches the other, which avoids it")
     p.add_argument("--reachable-only", action="store_true", help="only sample goals the rooms let agents reach")
     p.add_argument("--social-own-weight", type=non_negative, default=d.social_own_weight,
                    help="weight of a social agent's own goal in Eq. 1 (0: it only helps or hinders)")
@@ -67,7 +73,10 @@ def cmd_generate(args) -> int:
                         position_noise=args.position_noise, timing_jitter=args.timing_jitter)
     kwargs = {"duration": args.duration, "simulations": args.simulations, "depth": args.depth,
               "require_reachable": args.reachable_only, "social_own_weight": args.social_own_weight,
-              "mismatch": mismatch}
+              "mismatch": mismatch, "objects": args.objects, "goal_types": args.goal_types,
+              "scenario": args.scenario}
+    if args.scenario == "chase" and args.goal_types == ",".join(GeneratorConfig().goal_types):
+        kwargs["goal_types"] = "on,approach,avoid"  # what a chase needs; an explicit --goal-types is kept
     if args.layouts:
         kwargs["layouts"] = tuple(x.strip() for x in args.layouts.split(",") if x.strip())
     manifest = generate(args.out, n=args.n, seed=args.seed, config=GeneratorConfig(**kwargs), workers=args.workers,

@@ -96,10 +96,13 @@ class PriorSimulationConfig(GeneratorConfig):
                              action_temperature=self.action_temperature, lapse=self.lapse)
 
 
-def observer_config(mf: ModelFile, *, duration: float, simulations: int, depth: int) -> PriorSimulationConfig:
-    """The generator config whose agents act as the model file's observer expects them to."""
+def observer_config(mf: ModelFile, *, duration: float, simulations: int, depth: int,
+                    objects: int = 1) -> PriorSimulationConfig:
+    """The generator config whose agents act as the model file's observer expects them to, in scenes with
+    ``objects`` objects and goals of the model file's goal types."""
     obs = mf.observer
-    return PriorSimulationConfig(duration=duration, strength_levels=mf.strengths, alpha_levels=mf.alphas,
+    return PriorSimulationConfig(duration=duration, objects=objects, goal_types=mf.goal_types,
+                                 strength_levels=mf.strengths, alpha_levels=mf.alphas,
                                  social="independent", social_own_weight=obs.own_weight_when_social,
                                  simulations=simulations, depth=depth,
                                  objective_temperature=obs.objective_temperature,
@@ -194,7 +197,7 @@ def minds_from_hypothesis(scene, hypothesis: dict, mf: ModelFile) -> tuple[Agent
     minds = []
     for k, a in enumerate(agents):
         name = scene.entities[a].name
-        goal = personal_goals(scene, a)[hypothesis[f"goal_{name}"]]
+        goal = personal_goals(scene, a, mf.goal_types)[hypothesis[f"goal_{name}"]]
         level = mf.alphas[hypothesis[f"alpha_{name}"]]
         alpha = tuple(0.0 if j == k else float(level) for j in range(len(agents)))
         own = mf.observer.own_weight_when_social if level != 0 else 1.0
@@ -203,14 +206,14 @@ def minds_from_hypothesis(scene, hypothesis: dict, mf: ModelFile) -> tuple[Agent
 
 
 def simulate_from_prior(mf, index: int, seed: int, *, duration: float = 3.0, simulations: int = 16,
-                        depth: int = 3) -> Stimulus:
+                        depth: int = 3, objects: int = 1) -> Stimulus:
     """SBC stimulus ``index`` of the run ``seed``: scene, H ~ prior, agents acting on H (pure in its arguments).
 
     ``mf`` is a ModelFile or a path (None: models/gspi.py). ``simulations`` and ``depth`` are the agents'
-    MCTS settings; use the ones inference will use.
+    MCTS settings; use the ones inference will use. ``objects``: objects per scene (1-4).
     """
     mf = mf if isinstance(mf, ModelFile) else load_model_file(mf)
-    config = observer_config(mf, duration=duration, simulations=simulations, depth=depth)
+    config = observer_config(mf, duration=duration, simulations=simulations, depth=depth, objects=objects)
     rngs = streams(seed, index)
     scene, _ = sample_setup(rngs["scene"], config)  # the generator's own minds are discarded
     prepared = prepare(scene, mf)

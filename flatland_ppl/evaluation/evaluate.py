@@ -103,11 +103,17 @@ def gspi_judgement(stim_path, settings: dict) -> dict:
                    log_evidence=float(summary.log_evidence))
 
 
+def cue_goal_labels(model) -> tuple[str, ...]:
+    """The goal labels a cue model answers (the paper's 12 for one that does not say)."""
+    return tuple(getattr(model, "goal_labels", GENERIC_LABELS))
+
+
 def _cue_judgement(model, name: str, stim_path) -> dict:
     from flatland_ppl.physics.stimulus import load_stimulus
 
     start = time.perf_counter()
-    judgement = check_judgement(model.predict(load_stimulus(stim_path)), f"{name} judgement of {stim_path}")
+    judgement = check_judgement(model.predict(load_stimulus(stim_path)), f"{name} judgement of {stim_path}",
+                                len(cue_goal_labels(model)))
     return _record(stim_path, judgement, time.perf_counter() - start)
 
 
@@ -121,8 +127,10 @@ def _ground_truth_identity(truth: dict | None) -> tuple | None:
     return None if seed is None or index is None else (int(seed), int(index))
 
 
-def load_test_set(test_dir: Path) -> list[EvalStimulus]:
-    """Every ``stim_*.npz`` of ``test_dir`` (sorted) with its ground truth; one-line errors."""
+def load_test_set(test_dir: Path, goal_types=None) -> list[EvalStimulus]:
+    """Every ``stim_*.npz`` of ``test_dir`` (sorted) with its ground truth as indices into the label set under
+    ``goal_types`` (default: the goal types each stimulus was generated with); one-line errors, and one when
+    the stimuli have different label sets (other numbers of objects, other goal types)."""
     from flatland_ppl.evaluation.targets import true_targets
     from flatland_ppl.physics.stimulus import load_stimulus
 
@@ -136,9 +144,13 @@ def load_test_set(test_dir: Path) -> list[EvalStimulus]:
     for path in paths:
         stim = load_stimulus(path)  # StimulusError names the file
         try:
-            targets = true_targets(stim)
+            targets = true_targets(stim, goal_types)
         except ValueError as err:
             raise EvaluationError(f"{path}: {err}; evaluation needs generated stimuli ('flatland generate')") from None
+        if out and targets.goal_labels != out[0].targets.goal_labels:
+            raise EvaluationError(f"{path}: its goal labels ({len(targets.goal_labels)}) differ from those of "
+                                  f"{out[0].path.name} ({len(out[0].targets.goal_labels)}): a test set holds "
+                                  "stimuli of one scene family (the same objects and goal types)")
         out.append(EvalStimulus(path.stem, path, file_sha256(path), targets,
                                 _ground_truth_identity(stim.ground_truth)))
     return out
@@ -270,7 +282,7 @@ def plot_scatter(models: dict[str, list[Judgement]], reference: list[Judgement],
     return path
 
 
-def plot_entropy(entropies: dict[str, np.ndarray], path: Path) -> Path:
+def plot_entropy(entropies: dict[str, np.ndarray], path: Path, n_labels: int = len(GENERIC_LABELS)) -> Path:
     """The distribution of per-agent goal entropies (bits) per judge, with its mean."""
     import matplotlib.pyplot as plt
 
@@ -283,9 +295,9 @@ def plot_entropy(entropies: dict[str, np.ndarray], path: Path) -> Path:
     for i, d in enumerate(data, start=1):
         ax.scatter(i + rng.uniform(-0.12, 0.12, len(d)), d, s=12, alpha=0.6, color=f"C{i - 1}", edgecolors="none")
         ax.plot([i - 0.3, i + 0.3], [d.mean()] * 2, color="k", lw=1.5)
-    ax.axhline(math.log2(len(GENERIC_LABELS)), color="0.6", ls="--", lw=0.8)
-    ax.text(0.6, math.log2(len(GENERIC_LABELS)), "uniform", va="bottom", fontsize=8, color="0.4")
-    ax.set_ylim(-0.1, math.log2(len(GENERIC_LABELS)) + 0.3)
+    ax.axhline(math.log2(n_labels), color="0.6", ls="--", lw=0.8)
+    ax.text(0.6, math.log2(n_labels), "uniform", va="bottom", fontsize=8, color="0.4")
+    ax.set_ylim(-0.1, math.log2(n_labels) + 0.3)
     ax.set_ylabel("goal entropy per agent (bits)")
     ax.set_title("How certain each judge is about the goals (black: mean)")
     fig.tight_layout()
@@ -389,11 +401,20 @@ def evaluate(test_dir, cues_dir, out_dir, *, model=None, humans=None, observer: 
 
     progress, workers, cache_dir, seed = execution.progress, execution.workers, execution.cache_dir, budget.seed
     test_dir, cues_dir, out_dir = Path(test_dir), Path(cues_dir), Path(out_dir)
-    test = load_test_set(test_dir)
-    cue_models = _load_cue_models(cues_dir)
-    warnings = check_held_out(test, cues_dir)
     mf = load_model_file(model)  # fail early, before any planning
+    test = load_test_set(test_dir, mf.goal_types)
+    labels = test[0].targets.goal_labels
+    cue_models = _load_cue_models(cues_dir)
+    for name, cue in cue_models.items():
+        if cue_goal_labels(cue) != labels:
+            raise EvaluationError(f"{cues_dir / name}: the cue model answers {len(cue_goal_labels(cue))} goal labels, the "
+                                  f"test stimuli have {len(labels)} under the model file's goal types "
+                                  f"({', '.join(mf.goal_types)}): train cue models on stimuli like the test set")
+    warnings = check_held_out(test, cues_dir)
     resolved = settle_observer(mf, observer)
+    if humans is not None and labels != GENERIC_LABELS:
+        raise EvaluationError(f"--humans: human responses use the paper's 12 goal labels; these stimuli have "
+                              f"{len(labels)}")
     human_data = _load_humans(Path(humans), test) if humans is not None else None
     if n_boot < 1:
         raise EvaluationError(f"--bootstrap must be >= 1, got {n_boot}")
@@ -421,14 +442,14 @@ def evaluate(test_dir, cues_dir, out_dir, *, model=None, humans=None, observer: 
                                   progress=progress, settings={**cue_source, "model": name}, desc=name)
 
     stems = [t.stem for t in test]
-    judged = {name: [check_judgement(Judgement.from_json(r[s]), f"{folders[name] / s}.json") for s in stems]
+    judged = {name: [check_judgement(Judgement.from_json(r[s]), f"{folders[name] / s}.json", len(labels)) for s in stems]
               for name, r in records.items()}
     targets = [t.targets for t in test]
     against_truth = {name: score(j, targets) for name, j in judged.items()}
     against_truth["gspi"]["strength_difference_r"] = pearson([records["gspi"][s]["strength_difference"] for s in stems],
                                                              [t.strength_difference for t in targets])
     entropies = {name: np.array([r[s]["goal_entropy_bits"] for s in stems]).ravel() for name, r in records.items()}
-    table = {"schema": "flatland-table1/1", "n_stimuli": len(test), "stimuli": stems,
+    table = {"schema": "flatland-table1/1", "n_stimuli": len(test), "stimuli": stems, "goal_labels": list(labels),
              "against_truth": against_truth, "against_humans": None, "humans": None, "inter_subject": None,
              "gspi_settings": {**settings, "model": str(mf.path)},
              "gspi_seconds_mean": float(np.mean([r["seconds"] for r in records["gspi"].values()])),
@@ -458,7 +479,7 @@ def evaluate(test_dir, cues_dir, out_dir, *, model=None, humans=None, observer: 
     tmp.write_text(markdown)
     os.replace(tmp, out_dir / "table1.md")
     plot_scatter(judged, reference, out_dir / "scatter.png", reference_name=reference_name)
-    plot_entropy(entropies, out_dir / "entropy.png")
+    plot_entropy(entropies, out_dir / "entropy.png", len(labels))
     return table
 
 

@@ -21,7 +21,20 @@ from flatland_ppl.vocabulary import COMPARISONS, GENERIC_LABELS, RELATIONS, choi
 
 MEASURES = ("goal", "relation", "strength")
 SHAPES = {"goal_probs": (2, len(GENERIC_LABELS)), "relationship_probs": (len(RELATIONS),),
-          "comparison_probs": (len(COMPARISONS),)}
+          "comparison_probs": (len(COMPARISONS),)}  # the paper's label set; goal_probs is (2, L) in general
+
+
+def shapes(n_goal_labels: int = len(GENERIC_LABELS)) -> dict[str, tuple[int, ...]]:
+    """The shape of each judgement field for a label set of ``n_goal_labels`` goal labels."""
+    return {**SHAPES, "goal_probs": (2, int(n_goal_labels))}
+
+
+def _n_labels(judgements: Sequence[Judgement]) -> int:
+    sizes = {np.shape(j.goal_probs)[-1] for j in judgements}
+    if len(sizes) > 1:
+        raise SettingsError(f"judgements with different goal label sets ({', '.join(map(str, sorted(sizes)))} labels) "
+                            "cannot be scored together: evaluate stimuli of one scene family at a time")
+    return sizes.pop() if sizes else len(GENERIC_LABELS)
 
 
 # -- scoring (pure) --------------------------------------------------------------------------------------------
@@ -36,14 +49,14 @@ def pearson(x, y) -> float:
 
 
 def stack(judgements: Sequence[Judgement]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(goal (N, 2, 12), relationship (N, 3), comparison (N, 3)) probabilities."""
+    """(goal (N, 2, L), relationship (N, 3), comparison (N, 3)) probabilities."""
     return tuple(np.array([np.asarray(getattr(j, f), dtype=float) for j in judgements]).reshape(-1, *shape)
-                 for f, shape in SHAPES.items())
+                 for f, shape in shapes(_n_labels(judgements)).items())
 
 
 def truth_judgement(t: Targets) -> Judgement:
     """The ground truth as a one-hot judgement."""
-    goal = np.zeros(SHAPES["goal_probs"])
+    goal = np.zeros(shapes(len(t.goal_labels))["goal_probs"])
     goal[[0, 1], list(t.goal)] = 1.0
     return Judgement(goal, np.eye(len(RELATIONS))[t.relationship], np.eye(len(COMPARISONS))[t.comparison])
 
@@ -55,7 +68,7 @@ def expected_comparison(comparison: np.ndarray) -> np.ndarray:
 
 
 def measure_vectors(judgements: Sequence[Judgement]) -> dict[str, np.ndarray]:
-    """The vectors correlated per measure: goal (N*2*12), relation (N*3), strength (N,)."""
+    """The vectors correlated per measure: goal (N*2*L), relation (N*3), strength (N,)."""
     goal, rel, comp = stack(judgements)
     return {"goal": goal.ravel(), "relation": rel.ravel(), "strength": expected_comparison(comp)}
 
@@ -94,10 +107,11 @@ def score(judgements: Sequence[Judgement], targets: Sequence[Targets]) -> dict:
     return out
 
 
-def check_judgement(j: Judgement, who: str) -> Judgement:
-    """``j`` with float arrays of the right shapes holding finite distributions, else a one-line error."""
+def check_judgement(j: Judgement, who: str, n_goal_labels: int = len(GENERIC_LABELS)) -> Judgement:
+    """``j`` with float arrays of the right shapes (``n_goal_labels`` goal labels) holding finite
+    distributions, else a one-line error."""
     arrays = []
-    for field, shape in SHAPES.items():
+    for field, shape in shapes(n_goal_labels).items():
         a = np.asarray(getattr(j, field), dtype=float)
         if a.shape != shape:
             raise SettingsError(f"{who}: {field} must have shape {shape}, got {a.shape}")
@@ -107,5 +121,5 @@ def check_judgement(j: Judgement, who: str) -> Judgement:
     return Judgement(*arrays)
 
 
-__all__ = ["MEASURES", "SHAPES", "accuracy", "brier", "check_judgement", "entropy_bits", "expected_comparison", "measure_vectors",
+__all__ = ["MEASURES", "SHAPES", "shapes", "accuracy", "brier", "check_judgement", "entropy_bits", "expected_comparison", "measure_vectors",
            "pearson", "score", "stack", "truth_judgement"]

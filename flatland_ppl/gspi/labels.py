@@ -1,4 +1,5 @@
-"""What an observer reports, read off the hypothesis grid: each agent's 12 goal labels (the paper's Figure 4).
+"""What an observer reports, read off the hypothesis grid: each agent's goal labels (the paper's Figure 4: 12 in
+its scene; G personal goals + help and hinder in general).
 
 P(personal goal g) = P(g_i = g, alpha_i = 0), P(help) = P(alpha_i > 0), P(hinder) = P(alpha_i < 0), from a
 posterior over (g_i, f_i, alpha_i, g_j, f_j, alpha_j). Online SMC reports it after every step; the results
@@ -17,7 +18,7 @@ def core_posterior(post: np.ndarray) -> np.ndarray:
 
 
 def label_probs(post: np.ndarray, alphas) -> tuple[np.ndarray, np.ndarray]:
-    """(m, 12) goal-label probabilities and (m,) their entropies in bits, from a (G, F, K, G, F, K) posterior
+    """(m, G + 2) goal-label probabilities and (m,) their entropies in bits, from a (G, F, K, G, F, K) posterior
     (trailing noise axes, if any, are summed out)."""
     post = core_posterior(post)
     alphas = np.asarray(alphas)

@@ -19,6 +19,10 @@ value of that field. A latent beta needs a kernel that is a density over the obs
 (``Observer(kernel="laplace")`` or ``"mixture"``), since the paper's ``exp(-beta d)`` always prefers the
 smallest beta.
 
+``GOAL_TYPES`` (optional; default the paper's ``("on", "approach")``) names the goal types whose instances
+make up each agent's personal goals (``flatland_ppl.agents.goals.GOAL_TYPES``: ``on``, ``approach``, ``touch``,
+``avoid``); the number of goals, ``likelihood.n_goals``, follows from them and the scene's entities.
+
 The file is executed with JAX's 64-bit mode on, so constants it builds with ``jnp`` are float64 as the
 likelihood is.
 """
@@ -32,7 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from flatland_ppl.errors import ModelError
+from flatland_ppl.agents.goals import PAPER_GOAL_TYPES, check_goal_types
+from flatland_ppl.errors import ModelError, SettingsError
 from flatland_ppl.settings import OBSERVER_RANGES, Observer
 
 ROOT_MODELS = Path(importlib.util.find_spec("flatland_ppl.models").origin).resolve().parent  # the shipped files
@@ -55,6 +60,7 @@ class ModelFile:
     observer: Observer = Observer()
     strength_range: tuple[float, float] | None = None  # (lo, hi) of continuous strengths; None for a grid
     noise_grids: tuple[tuple[str, tuple[float, ...]], ...] = ()  # ((site, levels), ...) of latent noise levels
+    goal_types: tuple[str, ...] = PAPER_GOAL_TYPES  # the goal types of the hypothesis space
 
     @property
     def noise(self) -> dict[str, tuple[float, ...]]:
@@ -170,7 +176,11 @@ def load_model_file(path: str | Path | None = None) -> ModelFile:
     if "beta" in dict(noise) and not observer.normalised:
         raise ModelError(f"{path}: a latent beta (BETAS) needs a kernel that is a density over the observed state: "
                          "OBSERVER = Observer(kernel='laplace') or kernel='mixture'")
-    return ModelFile(path, model, strengths, alphas, observer, strength_range, tuple(noise))
+    try:
+        goal_types = check_goal_types(getattr(module, "GOAL_TYPES", PAPER_GOAL_TYPES), "GOAL_TYPES")
+    except SettingsError as err:
+        raise ModelError(f"{path}: {err}") from None
+    return ModelFile(path, model, strengths, alphas, observer, strength_range, tuple(noise), goal_types)
 
 
 __all__ = ["DEFAULT_MODEL", "ModelFile", "NOISE_GRIDS", "OBSERVER_CONSTANTS", "ROOT_MODELS", "load_model_file"]

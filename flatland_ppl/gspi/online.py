@@ -207,8 +207,9 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
     agents = scene.agent_indices
     log_prior = prior_grid(prepared)
     alphas = mf.alphas
-    objective_index = objective_indices(scene, objective_lists(scene))
-    n_objectives = max(len(o) for o in objective_lists(scene))
+    types = prepared.goal_types
+    objective_index = objective_indices(scene, objective_lists(scene, types), types)
+    n_objectives = max(len(o) for o in objective_lists(scene, types))
     own, helped, hindered = (jnp.asarray(a) for a in objective_index)
     stride = budget.stride
     table_settings = prepared.tables
@@ -309,7 +310,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
             raise SettingsError("the stimulus ended before its first decision step")
         run = smc.SMCRun(*(jnp.stack(out[k]) for k in ("posteriors", "log_evidence", "ess", "resampled",
                                                          "move_rate")), final=state)
-    tables = stack_step_tables(results, scene)
+    tables = stack_step_tables(results, scene, types)
     stim = Stimulus(scene=scene, params=params, frames=Frames(*(np.stack([getattr(s, f) for s in received])
                                                                 for f in Frames._fields)),
                     actions=np.zeros((len(received) // params.frames_per_decision, len(agents)), dtype=np.int64),
@@ -357,7 +358,7 @@ def complete_tables(result: OnlineRun, execution: Execution = Execution(progress
         partial = (int(step), t.distance[k], t.action_values[:, k], t.delta_own[:, k], t.delta_other[:, k],
                    tuple(t.seconds[k]), step_pred, result.computed[k])
         parts.append(complete_step_tables(partial, rest[int(step)]) if int(step) in rest else partial)
-    full = stack_step_tables(parts, stim.scene)
+    full = stack_step_tables(parts, stim.scene, settings.goal_types)
     completed = result._replace(tables=full, computed=tuple(p[7] for p in parts), predictions=stack_predictions(parts))
     _save(completed, execution.cache_dir)
     return completed

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from flatland_ppl.agents.goals import goal_labels, personal_goals
+from flatland_ppl.agents.goals import generic_goal_labels, goal_labels, personal_goals
 from flatland_ppl.errors import ModelError
 from flatland_ppl.gspi.contraction import NOISE_SITES, GSPILikelihood
 from flatland_ppl.gspi.model_file import ModelFile, load_model_file
@@ -43,7 +43,13 @@ class Prepared:
     tables: TableSettings  # what the host tables are computed with (strengths: the grid or the lattice)
     agent_names: tuple[str, ...]  # (m,)
     personal_labels: tuple[tuple[str, ...], ...]  # (m, G) each agent's personal goals, ``personal_goals`` order
-    goal_labels: tuple[tuple[str, ...], ...]  # (m, G + 2) the 12-way labels: personal goals, help, hinder
+    goal_labels: tuple[tuple[str, ...], ...]  # (m, G + 2) the goal labels: personal goals, help, hinder
+    generic_labels: tuple[str, ...] = ()  # (G + 2,) the same from either agent's viewpoint ("self → red", ...)
+
+    @property
+    def goal_types(self) -> tuple[str, ...]:
+        """The goal types of the hypothesis space (the model file's ``GOAL_TYPES``)."""
+        return self.model.goal_types
 
     @property
     def n_goals(self) -> int:
@@ -114,10 +120,13 @@ def prepare(scene: SceneSpec, model: ModelFile | str | Path | None = None, *,
     return Prepared(
         scene=scene, model=mf, observer=settled, budget=budget,
         tables=TableSettings(strengths=strengths, budget=budget,
-                             keep_predictions=mf.continuous or needs_predictions(mf, settled)),
+                             keep_predictions=mf.continuous or needs_predictions(mf, settled),
+                             goal_types=mf.goal_types),
         agent_names=tuple(scene.entities[a].name for a in agents),
-        personal_labels=tuple(tuple(g.label(scene, a) for g in personal_goals(scene, a)) for a in agents),
-        goal_labels=tuple(goal_labels(scene, a) for a in agents))
+        personal_labels=tuple(tuple(g.label(scene, a) for g in personal_goals(scene, a, mf.goal_types))
+                              for a in agents),
+        goal_labels=tuple(goal_labels(scene, a, mf.goal_types) for a in agents),
+        generic_labels=generic_goal_labels(scene, agents[0], mf.goal_types))
 
 
 __all__ = ["Prepared", "SITE_KINDS", "prepare", "settle_observer", "site_names"]

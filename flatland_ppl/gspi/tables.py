@@ -32,7 +32,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from flatland_ppl.agents.goals import personal_goals
+from flatland_ppl.agents.goals import PAPER_GOAL_TYPES, check_goal_types, personal_goals
 from flatland_ppl.agents.planner.hierarchical import PlannerConfig
 from flatland_ppl.agents.planner.mcts import MCTSConfig, TransitionCache, distinct_actions, search
 from flatland_ppl.agents.planner.potentials import Objective, Potential
@@ -45,18 +45,20 @@ from flatland_ppl.settings import Execution, SearchBudget
 @dataclass(frozen=True)
 class TableSettings:
     """What the tables depend on besides the stimulus (part of the cache key): the strength levels, the
-    planner's search budget, the weight of velocities in the state distance, and whether the predicted next
-    states are kept too (continuous strengths)."""
+    planner's search budget, the weight of velocities in the state distance, whether the predicted next
+    states are kept too (continuous strengths), and the goal types of the hypothesis space."""
 
     strengths: tuple[float, ...] = (20.0, 30.0, 45.0)
     budget: SearchBudget = SearchBudget()
     velocity_weight: float = 0.1
     keep_predictions: bool = False  # also keep the predicted next states (``Predictions``); off: as before
+    goal_types: tuple[str, ...] = PAPER_GOAL_TYPES  # whose instances are each agent's personal goals
 
     def __post_init__(self):
         if not self.strengths or any(not f > 0 for f in self.strengths):
             raise SettingsError(f"strength grid must be non-empty and positive, got {self.strengths}")
         object.__setattr__(self, "strengths", tuple(float(f) for f in self.strengths))
+        object.__setattr__(self, "goal_types", check_goal_types(self.goal_types))
 
     @property
     def stride(self) -> int:
@@ -76,6 +78,8 @@ class TableSettings:
                   "max_depth": self.budget.depth, "seed": self.budget.seed}
         if self.keep_predictions:  # left out when off: the keys of caches written before the option existed
             fields["keep_predictions"] = True
+        if self.goal_types != PAPER_GOAL_TYPES:  # likewise
+            fields["goal_types"] = list(self.goal_types)
         return fields
 
 
@@ -152,30 +156,30 @@ class Needed(NamedTuple):
         return float(self.entries.mean())
 
 
-def objective_lists(scene: SceneSpec) -> list[list[Objective]]:
+def objective_lists(scene: SceneSpec, goal_types=PAPER_GOAL_TYPES) -> list[list[Objective]]:
     """Per agent: own goals, then the other's goals helped (deduplicated with own), then hindered."""
     agents = scene.agent_indices
     out = []
     for i, me in enumerate(agents):
         other = agents[1 - i]
-        objs = [Objective(g, me) for g in personal_goals(scene, me)]
-        for g in personal_goals(scene, other):
+        objs = [Objective(g, me) for g in personal_goals(scene, me, goal_types)]
+        for g in personal_goals(scene, other, goal_types):
             if all(o.goal != g or o.hinder for o in objs):
                 objs.append(Objective(g, other))
-        objs += [Objective(g, other, hinder=True) for g in personal_goals(scene, other)]
+        objs += [Objective(g, other, hinder=True) for g in personal_goals(scene, other, goal_types)]
         out.append(objs)
     return out
 
 
-def objective_indices(scene: SceneSpec, objs: list[list[Objective]]):
+def objective_indices(scene: SceneSpec, objs: list[list[Objective]], goal_types=PAPER_GOAL_TYPES):
     agents = scene.agent_indices
     own, helped, hindered = [], [], []
     for i, me in enumerate(agents):
         other = agents[1 - i]
         index = {(o.goal, o.hinder): k for k, o in enumerate(objs[i])}
-        own.append([index[(g, False)] for g in personal_goals(scene, me)])
-        helped.append([index[(g, False)] for g in personal_goals(scene, other)])
-        hindered.append([index[(g, True)] for g in personal_goals(scene, other)])
+        own.append([index[(g, False)] for g in personal_goals(scene, me, goal_types)])
+        helped.append([index[(g, False)] for g in personal_goals(scene, other, goal_types)])
+        hindered.append([index[(g, True)] for g in personal_goals(scene, other, goal_types)])
     return np.array(own), np.array(helped), np.array(hindered)
 
 
@@ -196,9 +200,10 @@ def _step_tables(args):
     s_t, s_next = stim.decision_state(t), stim.decision_state(t + 1)
     sim = Simulator(scene, stim.params)
     F = len(settings.strengths)
-    objs = objective_lists(scene)
+    types = settings.goal_types
+    objs = objective_lists(scene, types)
     O = max(len(o) for o in objs)
-    G = len(personal_goals(scene, agents[0]))
+    G = len(personal_goals(scene, agents[0], types))
     if needed is None:
         needed = Needed.everything(F, O, G)
     # physics: one decision step from the observed state for every action pair and strength pair
@@ -249,8 +254,8 @@ def _step_tables(args):
         if not needed.entries[i].any():
             continue
         other = agents[1 - i]
-        own_goals = [g for g, want in zip(personal_goals(scene, me), needed.own_goals[i]) if want]
-        oth_goals = [g for g, want in zip(personal_goals(scene, other), needed.other_goals[i]) if want]
+        own_goals = [g for g, want in zip(personal_goals(scene, me, types), needed.own_goals[i]) if want]
+        oth_goals = [g for g, want in zip(personal_goals(scene, other, types), needed.other_goals[i]) if want]
         own_r = [potential(me, Objective(g, me)) for g in own_goals]
         oth_r = [potential(other, Objective(g, other)) for g in oth_goals]
         r0_own = np.array([r(s_t.positions, s_t.attached) for r in own_r])
@@ -302,9 +307,9 @@ def stack_predictions(results: list) -> Predictions | None:
     return Predictions(*(np.stack([r[6][k] for r in results]) for k in range(len(Predictions._fields))))
 
 
-def stack_step_tables(results: list, scene: SceneSpec) -> Tables:
+def stack_step_tables(results: list, scene: SceneSpec, goal_types=PAPER_GOAL_TYPES) -> Tables:
     """The Tables of several decision steps from ``_step_tables`` results, in the given order."""
-    own, helped, hindered = objective_indices(scene, objective_lists(scene))
+    own, helped, hindered = objective_indices(scene, objective_lists(scene, goal_types), goal_types)
     return Tables(distance=np.stack([r[1] for r in results]), action_values=np.stack([r[2] for r in results], axis=1),
                   delta_own=np.stack([r[3] for r in results], axis=1),
                   delta_other=np.stack([r[4] for r in results], axis=1), own_objective=own, help_objective=helped,
@@ -385,7 +390,7 @@ def _compute(stim: Stimulus, settings: TableSettings, execution: Execution) -> t
     results = run_step_jobs([(stim, t, settings) for t in steps], workers=workers, desc="likelihood tables",
                             progress=progress)
     ordered = [results[t] for t in steps]
-    tables = stack_step_tables(ordered, stim.scene)
+    tables = stack_step_tables(ordered, stim.scene, settings.goal_types)
     pred = None
     if settings.keep_predictions:
         pred = Predictions(*(np.stack([r[6][k] for r in ordered]) for k in range(len(Predictions._fields))))

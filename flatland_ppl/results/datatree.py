@@ -22,7 +22,7 @@ from flatland_ppl.gspi.prepare import Prepared
 from flatland_ppl.gspi.run import ExactRun
 from flatland_ppl.results.particles import ContinuousSummary
 from flatland_ppl.results.summary import GSPISummary
-from flatland_ppl.vocabulary import COMPARISONS, GENERIC_LABELS, RELATIONS
+from flatland_ppl.vocabulary import COMPARISONS, RELATIONS
 
 
 def run_attrs(prepared: Prepared) -> dict:
@@ -83,7 +83,7 @@ def from_exact(run: ExactRun, summary: GSPISummary, *, draws: int, seed: int):
             "strength_comparison_prob": (("comparison",), summary.strength_comparison_probs),
             "timeline_goal_label_prob": (("time", "agent", "goal_label"), summary.timeline_probs),
         },
-        coords={"agent": list(summary.agent_names), "goal_label": list(GENERIC_LABELS),
+        coords={"agent": list(summary.agent_names), "goal_label": list(prepared.generic_labels),
                 "strength": list(prepared.model.strengths), "relation": list(RELATIONS),
                 "comparison": list(COMPARISONS), "time": summary.timeline_times, **noise_coords},
         attrs={"log_evidence": summary.log_evidence, "strength_difference_mean": summary.strength_difference_mean,
@@ -125,7 +125,7 @@ def from_online(run: OnlineRun, summary: GSPISummary, offline: GSPISummary | Non
     }
     if exact_log_evidence is not None:
         data["exact_log_evidence"] = (("time",), np.asarray(exact_log_evidence))
-    coords = {"agent": names, "goal_label": list(GENERIC_LABELS), "time": summary.timeline_times}
+    coords = {"agent": names, "goal_label": list(prepared.generic_labels), "time": summary.timeline_times}
     dt["smc"] = xr.DataTree(xr.Dataset(data, coords=coords, attrs={"n_particles": int(final.particles.shape[0]),
                                                                    "model_file": str(prepared.model.path)}))
     if offline is not None:
@@ -190,7 +190,7 @@ def from_particles(run: ContinuousRun, summary: ContinuousSummary, *, draws: int
          "relationship_prob": (("relation",), s.relationship_probs),
          "strength_comparison_prob": (("comparison",), s.strength_comparison_probs),
          "timeline_goal_label_prob": (("time", "agent", "goal_label"), s.timeline_probs)},
-        coords={"agent": agents, "goal_label": list(GENERIC_LABELS), "strength": list(s.strengths),
+        coords={"agent": agents, "goal_label": list(prepared.generic_labels), "strength": list(s.strengths),
                 "quantile": list(s.quantile_levels), "relation": list(RELATIONS),
                 "comparison": list(COMPARISONS), "time": s.timeline_times},
         attrs={"log_evidence": s.log_evidence, "strength_difference_mean": s.strength_difference_mean,

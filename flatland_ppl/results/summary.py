@@ -1,6 +1,6 @@
 """What GSPI reports per stimulus, from a posterior over the hypothesis grid (exact, or SMC particles).
 
-- each agent's 12 goal labels (the paper's Figure 4): P(personal goal g) = P(g_i = g, alpha_i = 0),
+- each agent's goal labels (the paper's Figure 4; 12 in its scene): P(personal goal g) = P(g_i = g, alpha_i = 0),
   P(help) = P(alpha_i > 0), P(hinder) = P(alpha_i < 0); and the entropy of that distribution;
 - the relationship of the pair (Eq. 9) by the rule of ``flatland_ppl.vocabulary.pair_relationship``:
   adversarial if either agent hinders, else friendly if either helps, else neutral;
@@ -28,8 +28,8 @@ from flatland_ppl.vocabulary import COMPARISONS, RELATIONS, pair_relationship, t
 @dataclass(frozen=True)
 class GSPISummary:
     agent_names: tuple[str, ...]
-    goal_labels: tuple[tuple[str, ...], ...]  # (m, 12) per-agent labels
-    goal_label_probs: np.ndarray  # (m, 12)
+    goal_labels: tuple[tuple[str, ...], ...]  # (m, L) per-agent labels (L = 12 in the paper's scene)
+    goal_label_probs: np.ndarray  # (m, L)
     goal_entropy_bits: np.ndarray  # (m,)
     relationship_probs: np.ndarray  # (3,) RELATIONS
     strengths: tuple[float, ...]
@@ -38,7 +38,7 @@ class GSPISummary:
     strength_comparison_probs: np.ndarray  # (3,) COMPARISONS, agent 0 vs agent 1
     log_evidence: float
     timeline_times: np.ndarray  # (T,) seconds at the end of each used decision step
-    timeline_probs: np.ndarray  # (T, m, 12) filtered goal-label posterior
+    timeline_probs: np.ndarray  # (T, m, L) filtered goal-label posterior
     map_hypothesis: dict
     noise: tuple = ()  # ((site, levels, probabilities), ...) of the observer's latent noise levels
 

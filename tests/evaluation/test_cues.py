@@ -133,7 +133,7 @@ def test_cues_reject_other_entity_counts():
                        entities=(("a", "agent", "#000000"), ("b", "agent", "#111111")))
     frames = Frames(np.zeros((3, 2, 2)), np.zeros((3, 2, 2)), np.zeros((3, 2)), np.zeros((3, 2)),
                     -np.ones((3, 2), dtype=np.int64))
-    with pytest.raises(ValueError, match="need 2 agents, 1 object .* has 2 agents, 0 objects"):
+    with pytest.raises(ValueError, match="need 2 agents, at least 1 object .* has 2 agents, 0 objects"):
         cue_features(Stimulus(scene=scene, params=DEFAULT_PARAMS, frames=frames))
 
 

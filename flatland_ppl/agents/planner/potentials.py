@@ -7,6 +7,9 @@ plus a fixed cost per grab and release; it is 0 exactly when the objective holds
 reward is the change of ``phi`` (potential-based shaping, so the best plan's return is its progress), and
 R(s, g) of the paper's Eq. 1 is ``phi / distance_scale``.
 
+An ``avoid`` goal has no sub-goals: its cost-to-go is the gap still missing, ``max(0, AVOID_GAP - gap)``
+(straight-line, surface to surface), plus a release if something is held.
+
 Hindering objectives maximise the owner's cost-to-go for its goal (capped), minus a pull toward the entity
 the hindering sub-goal acts on, so the hinderer goes to the object or agent it must block or push away.
 """
@@ -19,7 +22,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from flatland_ppl.agents.goals import ON, Goal
+from flatland_ppl.agents.goals import AVOID, AVOID_GAP, ON, Goal
 from flatland_ppl.agents.planner.distance import distance_map, sample_point
 from flatland_ppl.agents.planner.symbolic import Problem, SubGoal, astar
 from flatland_ppl.physics import SceneSpec
@@ -105,7 +108,7 @@ class Potential:
             self._key_origin = origin
             return
         self.plan = plan_for(scene, actor, objective.goal, positions, attached)
-        self.mover, self.dest_landmark, self.dest_entity = _plan_shape(self.plan, actor, objective.goal)
+        self.mover, self.dest_landmark, self.dest_entity = _plan_shape(self.plan, actor, objective.goal, scene.object_indices)
         self._fields = {}
         for e in {self.mover, self.dest_entity} - {-1}:
             self._fields[e] = (self.geo.point_field(positions[e]), np.array(positions[e]))
@@ -144,6 +147,10 @@ class Potential:
         goal = obj.goal
         i, x = self.actor, self.mover
         held = attached[self.slot[i]]
+        if goal.kind == AVOID:
+            pa, pb = positions[goal.entity], positions[goal.target]
+            gap = math.dist(pa, pb) - self.geo.radii[goal.entity] - self.geo.radii[goal.target]
+            return -(max(0.0, AVOID_GAP - gap) + (0.0 if held == -1 else RELEASE_COST))
         if goal.achieved(self.scene, positions if goal.kind == ON else np.asarray(positions)):
             return 0.0 if held == -1 else -RELEASE_COST
         cost = 0.0
@@ -163,8 +170,9 @@ class Potential:
         return -cost
 
 
-def _plan_shape(plan: list[SubGoal], actor: int, goal: Goal) -> tuple[int, int, int]:
-    """(mover, destination landmark, destination entity) of a plan; the goal's own when the plan is empty."""
+def _plan_shape(plan: list[SubGoal], actor: int, goal: Goal, objects=()) -> tuple[int, int, int]:
+    """(mover, destination landmark, destination entity) of a plan; the goal's own when the plan is empty
+    (``objects``: the scene's object indices; an object touching an entity is moved by whoever pursues it)."""
     for sub in plan:
         if sub.op in ("carry", "bring"):
             return sub.entity, sub.landmark, sub.target
@@ -172,6 +180,10 @@ def _plan_shape(plan: list[SubGoal], actor: int, goal: Goal) -> tuple[int, int, 
             return actor, sub.landmark, -1
     if goal.kind == ON:
         return goal.entity, goal.landmark, -1
+    if goal.kind == AVOID:  # no fields: the cost-to-go is a straight-line gap
+        return -1, -1, -1
+    if goal.entity in objects:
+        return goal.entity, -1, goal.target
     mover = goal.entity if goal.entity == actor else goal.target
     return actor if goal.entity == actor else mover, -1, goal.target if goal.entity == actor else goal.entity
 
@@ -230,7 +242,10 @@ def _physical_cost(scene, positions):
 
 
 def plan_for(scene: SceneSpec, actor: int, goal: Goal, positions, attached) -> list[SubGoal]:
-    """The symbolic planner's sub-goals for ``actor`` to achieve ``goal`` from a physical state."""
+    """The symbolic planner's sub-goals for ``actor`` to achieve ``goal`` from a physical state (none for
+    ``avoid``: keeping away is motion, not a sequence of symbolic steps)."""
+    if goal.kind == AVOID:
+        return []
     facts = symbolic_facts(scene, positions, attached)
     target = frozenset({("on", goal.entity, goal.landmark)} if goal.kind == ON else {("near", goal.entity, goal.target)})
     forbidden = frozenset(("held", actor, e) for e in range(len(scene.entities)) if e != actor)
@@ -244,6 +259,8 @@ def plan_for(scene: SceneSpec, actor: int, goal: Goal, positions, attached) -> l
 def hinder_plan(scene: SceneSpec, actor: int, objective: Objective, positions, attached) -> list[SubGoal]:
     """Sub-goals that hinder ``objective.goal``: block the way, push the entity away, or take it away."""
     goal = objective.goal
+    if goal.kind == AVOID:  # hindering "keep away from t": go to the avoider (with t, or being t)
+        return []
     facts = symbolic_facts(scene, positions, attached)
     where = goal.landmark if goal.kind == ON else -1
     targets = [goal.entity] if goal.kind == ON else [goal.entity, goal.target]

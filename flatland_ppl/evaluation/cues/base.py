@@ -22,8 +22,22 @@ from flatland_ppl.evaluation.targets import COMPARISONS, GENERIC_LABELS, RELATIO
 MODEL_FORMAT = "flatland-cue-model"
 MODEL_VERSION = 1
 
-#: Head name -> number of classes, in Judgement order.
+#: Head name -> number of classes, in Judgement order (the paper's 12 goal labels; see ``heads``).
 HEADS = {"goal": len(GENERIC_LABELS), "relationship": len(RELATIONS), "comparison": len(COMPARISONS)}
+
+
+def heads(goal_labels=GENERIC_LABELS) -> dict[str, int]:
+    """Head name -> number of classes for a label set of ``goal_labels``."""
+    return {**HEADS, "goal": len(goal_labels)}
+
+
+def training_labels(targets: Sequence[Targets]) -> tuple[str, ...]:
+    """The one goal label set of the training targets; a one-line error when they have several."""
+    sets = {tuple(t.goal_labels) for t in targets}
+    if len(sets) != 1:
+        raise CueModelError(f"the training stimuli have {len(sets)} different goal label sets (other numbers of "
+                            "objects or goal types): train a cue model on stimuli of one scene family")
+    return sets.pop()
 
 
 class TargetArrays(NamedTuple):
@@ -95,4 +109,4 @@ def read_meta(directory: str | Path, kind: str) -> dict:
     return meta
 
 
-__all__ = ["HEADS", "TargetArrays", "accuracy", "first_line", "judgements", "read_meta", "target_arrays", "write_meta"]
+__all__ = ["HEADS", "heads", "training_labels", "TargetArrays", "accuracy", "first_line", "judgements", "read_meta", "target_arrays", "write_meta"]

@@ -1,11 +1,12 @@
 """Per-frame cues of each agent, as the paper's cue-based baselines see a video.
 
-For agent k the entities are ordered relative to it, ``[self, other agent, object]``, so one set of
-features serves either agent. Per frame (F frames, D = 28 cues, names from :func:`feature_names`):
+For agent k the entities are ordered relative to it, ``[self, other agent, object, object2, ...]`` (the
+scene's objects in order), so one set of features serves either agent. Per frame (F frames, D = 21 + 7 N cues
+for N objects, 28 for the paper's one; names from :func:`feature_names`):
 
 - own state: coordinates ``x, y``, velocity ``vx, vy``, acceleration ``ax, ay`` (backward finite difference;
   the first frame differences against the scene's initial velocity at time 0);
-- per other entity e (``other``, ``object``): offset ``dx, dy`` = p_e - p_self, ``distance`` between centres,
+- per other entity e (``other``, ``object``, ``object2``, ...): offset ``dx, dy`` = p_e - p_self, ``distance`` between centres,
   relative velocity ``dvx, dvy`` = v_self - v_e, ``approach_speed`` = (v_self - v_e) · (p_e - p_self)/|p_e - p_self|
   (the rate at which the distance shrinks), and ``touch`` (1 if the centres are within the sum of radii plus
   ``TOUCH_TOLERANCE`` or one of the two holds the other);
@@ -30,21 +31,32 @@ TOUCH_TOLERANCE = 0.1
 SELF_CUES = ("x", "y", "vx", "vy", "ax", "ay")
 ENTITY_CUES = ("dx", "dy", "distance", "dvx", "dvy", "approach_speed", "touch")
 LANDMARK_CUES = ("distance", "approach_speed")
-RELATIVE_ENTITIES = ("other", "object")
+RELATIVE_ENTITIES = ("other", "object")  # the paper's scene; ``relative_entities(n)`` in general
 LANDMARKS = tuple(name for name, _, _ in LANDMARK_COLOURS)
 
 
-def feature_names() -> list[str]:
-    """Names of the D = 28 per-frame cues, in :func:`cue_features` order."""
+def relative_entities(n_objects: int = 1) -> tuple[str, ...]:
+    """How an agent's cues name the other entities: ``other``, ``object``, ``object2``, ..."""
+    return ("other", "object", *(f"object{k}" for k in range(2, n_objects + 1)))
+
+
+def feature_names(n_objects: int = 1) -> list[str]:
+    """Names of the D per-frame cues of a scene with ``n_objects`` objects, in :func:`cue_features` order."""
     return ([*SELF_CUES]
-            + [f"{e}.{c}" for e in RELATIVE_ENTITIES for c in ENTITY_CUES]
+            + [f"{e}.{c}" for e in relative_entities(n_objects) for c in ENTITY_CUES]
             + [f"{lm}.{c}" for lm in LANDMARKS for c in LANDMARK_CUES])
+
+
+def n_objects_of(features: np.ndarray) -> int:
+    """The number of objects of the scene whose cues are ``features`` (..., D): D = 21 + 7 N."""
+    return (np.shape(features)[-1] - len(SELF_CUES) - len(ENTITY_CUES) - len(LANDMARKS) * len(LANDMARK_CUES)) \
+        // len(ENTITY_CUES)
 
 
 def _check_standard(stim: Stimulus) -> None:
     scene = stim.scene
-    if len(scene.agent_indices) != 2 or len(scene.object_indices) != 1 or scene.landmark_names != LANDMARKS:
-        raise CueModelError(f"cue features need 2 agents, 1 object and the landmarks {', '.join(LANDMARKS)}; the stimulus "
+    if len(scene.agent_indices) != 2 or not scene.object_indices or scene.landmark_names != LANDMARKS:
+        raise CueModelError(f"cue features need 2 agents, at least 1 object and the landmarks {', '.join(LANDMARKS)}; the stimulus "
                          f"has {len(scene.agent_indices)} agents, {len(scene.object_indices)} objects and landmarks "
                          f"{', '.join(scene.landmark_names) or 'none'}")
 
@@ -67,7 +79,7 @@ def cue_features(stim: Stimulus) -> np.ndarray:
     for k, me in enumerate(agents):
         other = agents[1 - k]
         cues = [pos[:, me], vel[:, me], acc[:, me]]
-        for e in (other, scene.object_indices[0]):
+        for e in (other, *scene.object_indices):
             offset = pos[:, e] - pos[:, me]
             dist = np.linalg.norm(offset, axis=-1)
             rel = vel[:, me] - vel[:, e]
@@ -85,4 +97,4 @@ def cue_features(stim: Stimulus) -> np.ndarray:
     return np.stack(out)
 
 
-__all__ = ["TOUCH_TOLERANCE", "cue_features", "feature_names"]
+__all__ = ["TOUCH_TOLERANCE", "cue_features", "feature_names", "n_objects_of", "relative_entities"]

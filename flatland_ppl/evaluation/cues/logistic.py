@@ -28,10 +28,12 @@ from flatland_ppl.evaluation.cues.base import (
     judgements,
     read_meta,
     target_arrays,
+    training_labels,
     write_meta,
 )
+from flatland_ppl.evaluation.cues.base import heads as head_sizes
 from flatland_ppl.evaluation.cues.features import cue_features
-from flatland_ppl.evaluation.targets import Judgement, Targets
+from flatland_ppl.evaluation.targets import GENERIC_LABELS, Judgement, Targets
 from flatland_ppl.physics.stimulus import Stimulus
 
 STATISTICS = ("mean", "min", "max", "std")
@@ -123,10 +125,11 @@ class LogisticCueModel:
     kind = "logistic"
 
     def __init__(self, *, n_chunks: int = 1, alpha: float = DEFAULT_ALPHA,
-                 heads: dict[str, LogisticHead] | None = None):
+                 heads: dict[str, LogisticHead] | None = None, goal_labels=GENERIC_LABELS):
         if n_chunks < 1:
             raise CueModelError(f"n_chunks must be >= 1, got {n_chunks}")
         self.n_chunks, self.alpha, self.heads = int(n_chunks), float(alpha), heads
+        self.goal_labels = tuple(goal_labels)  # the label set of its goal head (set by fitting)
 
     @property
     def settings(self) -> dict:
@@ -139,12 +142,13 @@ class LogisticCueModel:
     def fit_features(self, features: Sequence[np.ndarray], targets: Sequence[Targets], *,
                      seed: int) -> LogisticCueModel:
         check_training_set(features, targets)
+        self.goal_labels = training_labels(targets)
         t = target_arrays(targets)
         labels = {"goal": np.concatenate([t.goal[:, 0], t.goal[:, 1]]), "relationship": t.relationship,
                   "comparison": t.comparison}
         inputs = head_inputs(self.statistics(features))
         self.heads = {h: fit_logistic(inputs[h], labels[h], n_classes=n, alpha=self.alpha, seed=seed)
-                      for h, n in HEADS.items()}
+                      for h, n in head_sizes(self.goal_labels).items()}
         return self
 
     def fit(self, stimuli: Sequence[Stimulus], targets: Sequence[Targets], *, seed: int) -> LogisticCueModel:
@@ -166,7 +170,7 @@ class LogisticCueModel:
         if self.heads is None:
             raise CueModelError("the cue model is not fitted")
         directory = Path(directory)
-        write_meta(directory, self.kind, {**self.settings, "heads": list(HEADS)})
+        write_meta(directory, self.kind, {**self.settings, "heads": list(HEADS), "goal_labels": list(self.goal_labels)})
         arrays = {f"{h}.{field}": np.asarray(v) for h, head in self.heads.items()
                   for field, v in head._asdict().items()}
         np.savez(directory / "heads.npz", **arrays)
@@ -179,8 +183,10 @@ class LogisticCueModel:
         try:
             with np.load(path, allow_pickle=False) as data:
                 heads = {h: LogisticHead(*(data[f"{h}.{field}"] for field in LogisticHead._fields)) for h in HEADS}
-            model = cls(n_chunks=int(meta["n_chunks"]), alpha=float(meta["alpha"]), heads=heads)
-            for h, n in HEADS.items():
+            goal_labels = tuple(str(x) for x in meta.get("goal_labels", GENERIC_LABELS))  # 12 before 0.3
+            model = cls(n_chunks=int(meta["n_chunks"]), alpha=float(meta["alpha"]), heads=heads,
+                        goal_labels=goal_labels)
+            for h, n in head_sizes(goal_labels).items():
                 head = heads[h]
                 d = head.mean.shape[0]
                 k = len(head.classes)

@@ -32,10 +32,11 @@ from flatland_ppl.evaluation.cues.base import (
     judgements,
     read_meta,
     target_arrays,
+    training_labels,
     write_meta,
 )
 from flatland_ppl.evaluation.cues.features import cue_features
-from flatland_ppl.evaluation.targets import Judgement, Targets
+from flatland_ppl.evaluation.targets import GENERIC_LABELS, Judgement, Targets
 from flatland_ppl.physics.stimulus import Stimulus
 
 
@@ -89,11 +90,11 @@ class CueLSTM(eqx.Module):
     relationship: eqx.nn.MLP
     comparison: eqx.nn.MLP
 
-    def __init__(self, n_inputs: int, hidden: int, *, key):
+    def __init__(self, n_inputs: int, hidden: int, *, key, n_goal_labels: int = HEADS["goal"]):
         k = jax.random.split(key, 4)
         dtype = jnp.float32  # explicit, as other modules switch jax to 64-bit defaults
         self.cell = eqx.nn.LSTMCell(n_inputs, hidden, dtype=dtype, key=k[0])
-        self.goal = eqx.nn.Linear(hidden, HEADS["goal"], dtype=dtype, key=k[1])
+        self.goal = eqx.nn.Linear(hidden, n_goal_labels, dtype=dtype, key=k[1])
         self.relationship = eqx.nn.MLP(2 * hidden, HEADS["relationship"], hidden, 1, dtype=dtype, key=k[2])
         self.comparison = eqx.nn.MLP(2 * hidden, HEADS["comparison"], hidden, 1, dtype=dtype, key=k[3])
 
@@ -148,21 +149,22 @@ def _update(net: CueLSTM, opt_state, batch, optimiser):
 
 
 def train_network(x: np.ndarray, mask: np.ndarray, labels, config: LSTMConfig, *, seed: int,
-                  progress: bool = True) -> tuple[CueLSTM, np.ndarray]:
+                  progress: bool = True, n_goal_labels: int = HEADS["goal"]) -> tuple[CueLSTM, np.ndarray]:
     """Fit a fresh network to x (N, 2, T, D), mask (N, T) and ``TargetArrays`` labels; return (net, losses).
 
     ``losses`` (epochs,) is the mean training loss per epoch. Runs in 32-bit mode whatever the global jax
     setting (``flatland_ppl.gspi.contraction`` switches 64-bit on), so that the result depends on the seed alone.
     """
     with jax.enable_x64(False):
-        return _train(x, mask, labels, config, seed=seed, progress=progress)
+        return _train(x, mask, labels, config, seed=seed, progress=progress, n_goal_labels=n_goal_labels)
 
 
-def _train(x, mask, labels, config: LSTMConfig, *, seed: int, progress: bool) -> tuple[CueLSTM, np.ndarray]:
+def _train(x, mask, labels, config: LSTMConfig, *, seed: int, progress: bool,
+           n_goal_labels: int) -> tuple[CueLSTM, np.ndarray]:
     from tqdm import tqdm
 
     init_key, shuffle_key = jax.random.split(jax.random.key(seed))
-    net = CueLSTM(x.shape[-1], config.hidden_size, key=init_key)
+    net = CueLSTM(x.shape[-1], config.hidden_size, key=init_key, n_goal_labels=n_goal_labels)
     optimiser = _optimiser(config.learning_rate, config.weight_decay)
     opt_state = optimiser.init(eqx.filter(net, eqx.is_array))
     data = (jnp.asarray(x, dtype=jnp.float32), jnp.asarray(mask), *(jnp.asarray(v, dtype=jnp.int32) for v in labels))
@@ -187,8 +189,9 @@ class LSTMCueModel:
     kind = "lstm"
 
     def __init__(self, config: LSTMConfig = LSTMConfig(), *, net=None, mean: np.ndarray | None = None,
-                 scale: np.ndarray | None = None):
+                 scale: np.ndarray | None = None, goal_labels=GENERIC_LABELS):
         self.config, self.net, self.mean, self.scale = config, net, mean, scale
+        self.goal_labels = tuple(goal_labels)  # the label set of its goal head (set by fitting)
         self.losses: np.ndarray | None = None
 
     def _sequences(self, features: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -197,6 +200,7 @@ class LSTMCueModel:
     def fit_features(self, features: Sequence[np.ndarray], targets: Sequence[Targets], *, seed: int,
                      progress: bool = True) -> LSTMCueModel:
         check_training_set(features, targets)
+        self.goal_labels = training_labels(targets)
         seqs = self._sequences(features)
         stacked = np.concatenate([s.reshape(-1, s.shape[-1]) for s in seqs])
         self.mean = stacked.mean(axis=0)
@@ -204,7 +208,7 @@ class LSTMCueModel:
         self.scale = np.where(std > 1e-12, std, 1.0)
         x, mask = _pad([(s - self.mean) / self.scale for s in seqs])
         self.net, self.losses = train_network(x, mask, target_arrays(targets), self.config, seed=seed,
-                                              progress=progress)
+                                              progress=progress, n_goal_labels=len(self.goal_labels))
         return self
 
     def fit(self, stimuli: Sequence[Stimulus], targets: Sequence[Targets], *, seed: int,
@@ -224,7 +228,8 @@ class LSTMCueModel:
         if self.net is None:
             raise CueModelError("the cue model is not fitted")
         directory = Path(directory)
-        write_meta(directory, self.kind, {"config": asdict(self.config), "n_inputs": int(self.mean.shape[0])})
+        write_meta(directory, self.kind, {"config": asdict(self.config), "n_inputs": int(self.mean.shape[0]),
+                                          "goal_labels": list(self.goal_labels)})
         np.savez(directory / "scaler.npz", mean=self.mean, scale=self.scale)
         eqx.tree_serialise_leaves(directory / "weights.eqx", self.net)
         return directory
@@ -236,15 +241,16 @@ class LSTMCueModel:
         try:
             config = LSTMConfig(**meta["config"])
             n_inputs = int(meta["n_inputs"])
+            goal_labels = tuple(str(x) for x in meta.get("goal_labels", GENERIC_LABELS))  # 12 before 0.3
             with np.load(directory / "scaler.npz", allow_pickle=False) as data:
                 mean, scale = data["mean"], data["scale"]
             if mean.shape != (n_inputs,) or scale.shape != (n_inputs,):
                 raise CueModelError("scaler shapes do not match n_inputs")
-            skeleton = CueLSTM(n_inputs, config.hidden_size, key=jax.random.key(0))
+            skeleton = CueLSTM(n_inputs, config.hidden_size, key=jax.random.key(0), n_goal_labels=len(goal_labels))
             net = eqx.tree_deserialise_leaves(directory / "weights.eqx", skeleton)
         except (OSError, EOFError, KeyError, TypeError, ValueError, RuntimeError, zipfile.BadZipFile) as exc:
             raise CueModelError(f"{directory}: corrupt cue model ({first_line(exc)})") from None
-        return cls(config, net=net, mean=mean, scale=scale)
+        return cls(config, net=net, mean=mean, scale=scale, goal_labels=goal_labels)
 
 
 __all__ = ["CueLSTM", "LSTMConfig", "LSTMCueModel", "pool_frames", "train_network"]

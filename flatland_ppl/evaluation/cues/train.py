@@ -16,8 +16,8 @@ from dataclasses import asdict
 from pathlib import Path
 
 from flatland_ppl.errors import CueModelError
-from flatland_ppl.evaluation.cues.base import accuracy, first_line
-from flatland_ppl.evaluation.cues.features import cue_features, feature_names
+from flatland_ppl.evaluation.cues.base import accuracy, first_line, training_labels
+from flatland_ppl.evaluation.cues.features import cue_features, feature_names, n_objects_of
 from flatland_ppl.evaluation.cues.logistic import LogisticCueModel
 from flatland_ppl.evaluation.cues.lstm import LSTMConfig, LSTMCueModel
 from flatland_ppl.evaluation.targets import true_targets
@@ -35,8 +35,9 @@ def new_cue_models(*, epochs: int = DEFAULT_EPOCHS) -> dict:
             "cue3": LSTMCueModel(LSTMConfig(epochs=epochs))}
 
 
-def load_training_set(train_dir: str | Path, *, progress: bool = False):
-    """(files, features, targets) of every ``stim_*.npz`` in ``train_dir``, sorted by name.
+def load_training_set(train_dir: str | Path, *, progress: bool = False, goal_types=None):
+    """(files, features, targets) of every ``stim_*.npz`` in ``train_dir``, sorted by name; the targets index
+    the label set under ``goal_types`` (default: the goal types each stimulus was generated with).
 
     features: list of (2, F, D) arrays; targets: list of :class:`~flatland_ppl.evaluation.targets.Targets`.
     """
@@ -52,7 +53,7 @@ def load_training_set(train_dir: str | Path, *, progress: bool = False):
     for path in tqdm(files, desc="load stimuli", unit="stim", disable=not progress):
         stim = load_stimulus(path)  # StimulusError names the file
         try:
-            targets.append(true_targets(stim))
+            targets.append(true_targets(stim, goal_types))
             features.append(cue_features(stim))
         except ValueError as exc:
             raise CueModelError(f"{path}: {first_line(exc)}") from None
@@ -60,10 +61,12 @@ def load_training_set(train_dir: str | Path, *, progress: bool = False):
 
 
 def train_cue_models(train_dir: str | Path, out_dir: str | Path, *, seed: int = 0, epochs: int = DEFAULT_EPOCHS,
-                     progress: bool = True) -> dict:
-    """Fit Cue-1, Cue-2 and Cue-3 on ``train_dir``'s stimuli, save them under ``out_dir``; return the summary."""
+                     progress: bool = True, goal_types=None) -> dict:
+    """Fit Cue-1, Cue-2 and Cue-3 on ``train_dir``'s stimuli, save them under ``out_dir``; return the summary.
+    ``goal_types``: the goal types of the label set the goal heads answer (default: the stimuli's own)."""
     start = time.perf_counter()
-    files, features, targets = load_training_set(train_dir, progress=progress)
+    files, features, targets = load_training_set(train_dir, progress=progress, goal_types=goal_types)
+    training_labels(targets)  # one label set, checked before any fitting
     seconds = {"features": time.perf_counter() - start}
     out_dir = Path(out_dir)
     (out_dir / "cues.json").unlink(missing_ok=True)  # an interrupted retraining must not look complete
@@ -80,7 +83,8 @@ def train_cue_models(train_dir: str | Path, out_dir: str | Path, *, seed: int = 
         models[name] = {"kind": model.kind, "settings": _settings(model)}
     summary = {"format": INDEX_FORMAT, "version": INDEX_VERSION, "train_dir": str(train_dir),
                "stimuli": [f.name for f in files], "n_stimuli": len(files), "seed": seed, "models": models,
-               "train_accuracy": train_accuracy, "feature_names": feature_names(),
+               "train_accuracy": train_accuracy, "feature_names": feature_names(n_objects_of(features[0])),
+               "goal_labels": list(targets[0].goal_labels),
                "seconds": {k: round(v, 3) for k, v in seconds.items()}}
     tmp = out_dir / ".cues.json.tmp"
     tmp.write_text(json.dumps(summary, indent=1))
