@@ -15,7 +15,7 @@ changes no global state: JAX's 64-bit mode and matplotlib's backend stay as you 
   ``ModelFile``, ``Observer``, ``SearchBudget``, ``Execution``, ``SMCSettings``, ``prepare``;
 - inference: ``run_exact`` (exact enumeration), ``run_online`` (online SMC over frames as they arrive,
   ``stimulus_frames``), ``run_continuous`` (importance sampling or SMC over continuous strengths);
-- results: ``summarise``, ``summarise_continuous``, ``plain_language``, ``to_datatree``, ``open_results``;
+- results: ``summarise``, ``summarise_continuous``, ``plain_language``, ``to_datatree``, ``open_results``, ``step_loo``, ``compare_runs``;
 - errors: ``FlatlandError`` (the base of every input error) and its family in ``flatland_ppl.errors``.
 """
 
@@ -52,6 +52,8 @@ _EXPORTS = {
     "summarise_continuous": "flatland_ppl.results.particles",
     "to_datatree": "flatland_ppl.results.datatree",
     "open_results": "flatland_ppl.results.outputs",
+    "step_loo": "flatland_ppl.results.compare",
+    "compare_runs": "flatland_ppl.results.compare",
     # errors
     "FlatlandError": "flatland_ppl.errors",
 }

@@ -37,7 +37,7 @@ def test_the_readme_notebook_example_runs_in_a_fresh_process(tiny_stimulus_path,
     check = ("\nimport jax, matplotlib, json\n"
              "assert not jax.config.jax_enable_x64 and matplotlib.get_backend().lower() == 'svg'\n"
              "print(json.dumps({'goals': summary.goal_label_probs.tolist(), 'evidence': summary.log_evidence,\n"
-             "                  'draws': int(tree['posterior'].sizes['draw'])}))\n")
+             "                  'draws': int(tree['posterior'].sizes['draw'] * tree['posterior'].sizes['chain'])}))\n")
     done = subprocess.run([sys.executable, "-c", code + check], cwd=tmp_path, capture_output=True, text=True,
                           env={**os.environ, "MPLBACKEND": "svg"}, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]

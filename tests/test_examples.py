@@ -16,7 +16,7 @@ def run(script, *args, cwd=None):
 
 def test_every_example_has_a_test():
     tested = {"online_smc.py", "custom_prior.py", "synthetic_humans.py", "continuous_strength.py",
-              "environment_policy.py", "import_chase.py"}
+              "environment_policy.py", "import_chase.py", "compare_models.py", "arviz_gallery.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} <= tested
 
 
@@ -81,3 +81,18 @@ def test_import_chase(tmp_path):
     out = run("import_chase.py", "--out", tmp_path, "--duration", "3", "--fps", "12")
     assert "polygon -> circle of equal area" in out and "finite differences" in out
     assert load_stimulus(tmp_path / "chase.npz").n_frames == 87  # 2.99 s recorded: 29 whole decision steps
+
+
+def test_compare_models(tmp_path):
+    out = run("compare_models.py", "--out", tmp_path, "--duration", "0.6", "--agent-simulations", "8",
+              "--simulations", "4", "--depth", "2", "--draws", "100", "--workers", "1")
+    assert "log p(x)" in out and "Bayes factor" in out and (tmp_path / "comparison" / "compare.json").exists()
+
+
+def test_arviz_gallery(tmp_path):
+    out = run("arviz_gallery.py", "--out", tmp_path, "--duration", "0.6", "--agent-simulations", "8",
+              "--simulations", "4", "--depth", "2", "--draws", "100", "--workers", "1")
+    for name in ("summary.txt", "plot_dist.png", "plot_forest.png", "plot_prior_posterior.png", "compare.txt",
+                 "plot_compare.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert "goal_orange[" in (tmp_path / "summary.txt").read_text() and "wrote" in out

@@ -14,6 +14,7 @@ import contextlib
 import os
 import sys
 
+from flatland_ppl.cli.compare import add_compare
 from flatland_ppl.cli.demo import add_demo
 from flatland_ppl.cli.evaluate import add_evaluate, add_train_cues
 from flatland_ppl.cli.generate import add_generate
@@ -42,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"flatland-ppl {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (add_simulate, add_render, add_import, add_generate, add_infer, add_layouts, add_demo,
-                add_train_cues, add_evaluate):
+                add_train_cues, add_evaluate, add_compare):
         add(sub)
     return parser
 

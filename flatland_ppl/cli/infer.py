@@ -48,7 +48,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                         help="enum: exact enumeration; smc: online sequential Monte Carlo, step by step (or SMC over "
                              "continuous strengths); is: importance sampling over continuous strengths")
     parser.add_argument("--out", type=Path, default=Path("gspi_output"), help="output folder")
-    parser.add_argument("--draws", type=positive(int), default=2000, help="posterior draws for ArviZ")
+    parser.add_argument("--draws", type=positive(int), default=2000, help="posterior draws for ArviZ (enumeration; SMC and importance sampling give as many as their "
+                             "weights' effective sample size)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the planner queries, the SMC and the draws")
     add_workers(parser)
     add_quiet(parser)
@@ -86,11 +87,10 @@ def _say_wrote(out: Path, names) -> None:
 
 def cmd_infer_continuous(args, mf) -> int:
     """``flatland infer --method is|smc`` with a continuous-strength model file (STRENGTH_RANGE)."""
-    import arviz as az
 
     from flatland_ppl.gspi.continuous import run_continuous
     from flatland_ppl.physics.stimulus import load_stimulus
-    from flatland_ppl.results.outputs import write_continuous_outputs
+    from flatland_ppl.results.outputs import readable_table, write_continuous_outputs
     from flatland_ppl.results.particles import plain_language_continuous, summarise_continuous
 
     if args.stimulus.suffix == ".jsonl":
@@ -105,7 +105,7 @@ def cmd_infer_continuous(args, mf) -> int:
     summary = summarise_continuous(run)
     dt, names = write_continuous_outputs(stim, run, summary, args.out, method=args.method, draws=args.draws,
                                          seed=args.seed, stimulus_path=args.stimulus)
-    print(az.summary(dt, kind="stats"))
+    print(readable_table(dt))
     print("\n".join(plain_language_continuous(summary)))
     for note in summary.weight_warnings:
         print(f"warning: {args.method}: {note}", file=sys.stderr)
@@ -147,14 +147,15 @@ def cmd_infer_smc(args, mf) -> int:
     finally:
         bar.close()
     online_fractions = result.query_fraction  # before completing the tables
-    offline, exact_ev = None, None
+    offline, exact_ev, exact = None, None, None
     if not args.no_offline:
         result = complete_tables(result, run_execution)
         exact, exact_ev = offline_exact(result, run_execution)
         offline = summarise(exact)
     summary = summarise(result)
     _, names = write_online_outputs(result, summary, args.out, offline=offline, exact_log_evidence=exact_ev,
-                                    online_query_fraction=online_fractions, stimulus_path=args.stimulus)
+                                    online_query_fraction=online_fractions, stimulus_path=args.stimulus,
+                                    offline_run=exact, seed=args.seed)
     print("\n".join(plain_language(summary)))
     smc = result.smc
     steps = len(result.step_seconds)
@@ -171,12 +172,11 @@ def cmd_infer_smc(args, mf) -> int:
 
 def cmd_infer(args) -> int:
     """``flatland infer``: exact enumeration (grid model files), online SMC, or continuous strengths."""
-    import arviz as az
 
     from flatland_ppl.gspi.model_file import load_model_file
     from flatland_ppl.gspi.run import run_exact
     from flatland_ppl.physics.stimulus import load_stimulus
-    from flatland_ppl.results.outputs import write_exact_outputs
+    from flatland_ppl.results.outputs import readable_table, write_exact_outputs
     from flatland_ppl.results.summary import plain_language, summarise
 
     mf = load_model_file(args.model)  # fail early, before any planning
@@ -199,7 +199,7 @@ def cmd_infer(args) -> int:
     summary = summarise(run)
     dt, written = write_exact_outputs(stim, run, summary, args.out, draws=args.draws, seed=args.seed,
                                       stimulus_path=args.stimulus)
-    print(az.summary(dt, kind="stats"))
+    print(readable_table(dt))
     print("\n".join(plain_language(summary)))
     _say_wrote(args.out, written)
     return 0

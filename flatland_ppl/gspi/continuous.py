@@ -312,6 +312,7 @@ class ContinuousRun(NamedTuple):
     timeline_posterior: np.ndarray  # (T, G, K, G, K) p(g_i, alpha_i, g_j, alpha_j | x_{1:t})
     times: np.ndarray  # (T,) seconds at the end of each used decision step
     lattice: tuple[float, ...]  # the strength lattice the tables were computed on
+    likelihood: "ContinuousLikelihood | None" = None  # its tables: per-step log-likelihoods of any draw
 
 
 def check_sites(prepared: Prepared, lik: ContinuousLikelihood) -> None:
@@ -429,7 +430,7 @@ def run_continuous(stim: Stimulus, model: ModelFile | str | Path | None = None, 
             result = particles_from_importance(res, names, lik.strength_range, method=method, prior_strengths=prior)
             timeline = filtered_label_posterior(lik, result)
     steps = lik.host_tables().tables.steps
-    return ContinuousRun(prepared, result, timeline, (steps + 1) * stim.params.decision_seconds, lik.lattice)
+    return ContinuousRun(prepared, result, timeline, (steps + 1) * stim.params.decision_seconds, lik.lattice, lik)
 
 
 __all__ = ["ContinuousLikelihood", "ContinuousRun", "LatticeTables", "WeightedParticles", "bracket",

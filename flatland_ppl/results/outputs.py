@@ -5,14 +5,16 @@
   stimulus, its ground truth, the observer and the search budget the result was computed with, and what
   the method adds (SMC diagnostics, the offline exact answer, continuous strengths);
 - ``posterior.png`` (goal labels, relationship, strength) and ``timeline.png`` (the goal posterior over
-  time under key frames of the video), for every method; ``arviz_posterior.png`` (``arviz_plots.plot_dist``
-  of the draws) for enumeration; ``smc_diagnostics.png`` for SMC; ``strength.png`` for continuous strengths.
+  time under key frames of the video), for every method; ``arviz_posterior.png`` (``arviz_plots.plot_forest``
+  of the labelled draws: one row per goal label and relationship, at its probability) for enumeration;
+  ``smc_diagnostics.png`` for SMC; ``strength.png`` for continuous strengths.
 Every file is written atomically (a reader sees the old file or the whole new one).
 """
 
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 from typing import NamedTuple
 
@@ -43,7 +45,13 @@ def write_summary(out: Path, payload: dict) -> None:
 
 
 def _payload(summary_json: dict, prepared: Prepared, *, stimulus_path, ground_truth) -> dict:
-    return {**summary_json, "stimulus": str(stimulus_path) if stimulus_path else None, "ground_truth": ground_truth,
+    import hashlib
+
+    digest = None
+    if stimulus_path and Path(stimulus_path).is_file():
+        digest = hashlib.sha256(Path(stimulus_path).read_bytes()).hexdigest()
+    return {**summary_json, "stimulus": str(stimulus_path) if stimulus_path else None, "stimulus_sha256": digest,
+            "ground_truth": ground_truth, "model_file": Path(prepared.model.path).name,
             "observer": prepared.observer.to_dict(), "budget": prepared.budget.to_dict()}
 
 
@@ -77,28 +85,31 @@ def write_exact_outputs(stim: Stimulus, run: ExactRun, summary: GSPISummary, out
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    dt = from_exact(run, summary, draws=draws, seed=seed)
+    dt = from_exact(run, summary, draws=draws, seed=seed, stimulus=stim, relative_to=out)
     _write_netcdf(dt, out / "posterior.nc")
     write_summary(out, _payload(to_json(summary), run.prepared, stimulus_path=stimulus_path,
                                 ground_truth=stim.ground_truth))
     plot_judgement(summary, stim.scene, stim.frames, out, truth=stim.ground_truth, fps=stim.fps, duration=stim.duration)
-    varying = [v for v in dt["posterior"].data_vars if np.unique(dt["posterior"][v].values).size > 1]
-    written = ["posterior.nc", "summary.json", "posterior.png", "timeline.png"]
-    if varying:  # arviz-plots cannot draw a variable whose draws are all one value
-        pc = azp.plot_dist(dt, var_names=varying, kind="hist", backend="matplotlib")
-        pc.savefig(out / "arviz_posterior.png")
-        written.append("arviz_posterior.png")
+    labelled = [f"goal_{a}" for a in run.prepared.agent_names] + ["relationship"]
+    with warnings.catch_warnings():  # arviz-plots 1.3 calls a deprecated xarray method
+        warnings.simplefilter("ignore", FutureWarning)
+        pc = azp.plot_forest(dt, var_names=labelled, combined=True, point_estimate="mean", backend="matplotlib",
+                             visuals={"trunk": False, "twig": False})  # the point is the probability
+    pc.savefig(out / "arviz_posterior.png")
     plt.close("all")
-    return dt, written
+    return dt, ["posterior.nc", "summary.json", "posterior.png", "timeline.png", "arviz_posterior.png"]
 
 
 def write_online_outputs(run: OnlineRun, summary: GSPISummary, out: Path, *, offline: GSPISummary | None,
-                         exact_log_evidence, online_query_fraction: np.ndarray, stimulus_path=None):
+                         exact_log_evidence, online_query_fraction: np.ndarray, stimulus_path=None,
+                         offline_run: ExactRun | None = None, seed: int = 0):
     """Write the folder of online SMC; ``online_query_fraction`` is ``run.query_fraction`` before the tables
-    were completed. Returns (the DataTree, the names of the files written)."""
+    were completed; ``offline_run`` the offline enumeration ``offline`` summarises (its per-step
+    log-likelihoods fill the DataTree's ``log_likelihood``). Returns (the DataTree, the names of the files)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    dt = from_online(run, summary, offline, exact_log_evidence)
+    dt = from_online(run, summary, offline_run, exact_log_evidence, seed=seed, relative_to=out,
+                     offline_summary=offline)
     _write_netcdf(dt, out / "posterior.nc")
     smc, settings = run.smc, run.settings
     payload = to_json(summary)
@@ -133,15 +144,15 @@ def write_online_outputs(run: OnlineRun, summary: GSPISummary, out: Path, *, off
 
 
 def write_continuous_outputs(stim: Stimulus, run: ContinuousRun, summary: ContinuousSummary, out: Path, *,
-                             method: str, draws: int, seed: int, stimulus_path=None):
+                             method: str, draws: int | None = None, seed: int, stimulus_path=None):
     """Write the folder of continuous strengths (importance sampling or SMC); returns (the DataTree, the names
-    of the files written)."""
+    of the files written). The DataTree has as many draws as the weights' ESS (``draws`` is not used)."""
     import matplotlib.pyplot as plt
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     particles = run.particles
-    dt = from_particles(run, summary, draws=draws, seed=seed)
+    dt = from_particles(run, summary, seed=seed, stimulus=stim, relative_to=out)
     _write_netcdf(dt, out / "posterior.nc")
     payload = to_json_continuous(summary)
     payload["method"] = method
@@ -163,6 +174,27 @@ def write_continuous_outputs(stim: Stimulus, run: ContinuousRun, summary: Contin
         names.append("smc_diagnostics.png")
     plt.close("all")
     return dt, names
+
+
+def readable_table(dt, *, min_probability: float = 0.01) -> str:
+    """What ``flatland infer`` prints: the goal labels (probability per agent, those above ``min_probability``
+    for either), the relationship, then ``az.summary`` of the numeric sites (forces, alphas, noise levels)."""
+    import arviz as az
+
+    post = dt["posterior"]
+    agents = [v[len("goal_"):] for v in post.data_vars if v.startswith("goal_")]
+    probs = {a: post[f"goal_{a}"].mean(("chain", "draw")).values for a in agents}
+    labels = list(post["goal_label"].values)
+    width = max(len(x) for x in labels + ["goal label"]) + 2
+    lines = ["goal label".ljust(width) + "".join(f"{a:>10s}" for a in agents)]
+    for k, label in enumerate(labels):
+        if max(probs[a][k] for a in agents) >= min_probability:
+            lines.append(label.ljust(width) + "".join(f"{probs[a][k]:10.3f}" for a in agents))
+    rel = post["relationship"].mean(("chain", "draw")).values
+    lines += ["", "relationship  " + "   ".join(f"{r} {p:.3f}" for r, p in zip(post["relation"].values, rel)), ""]
+    numeric = [v for v in post.data_vars if not v.startswith("goal_") and v != "relationship"]
+    lines.append(str(az.summary(dt, var_names=numeric, kind="stats")))
+    return "\n".join(lines)
 
 
 class Results(NamedTuple):
@@ -189,5 +221,5 @@ def open_results(folder: str | Path) -> Results:
     return Results(xr.open_datatree(folder / "posterior.nc"), summary)
 
 
-__all__ = ["Results", "open_results", "plot_judgement", "write_continuous_outputs", "write_exact_outputs", "write_online_outputs",
+__all__ = ["Results", "open_results", "plot_judgement", "readable_table", "write_continuous_outputs", "write_exact_outputs", "write_online_outputs",
            "write_summary"]

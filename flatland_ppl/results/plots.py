@@ -62,6 +62,24 @@ def plot_posterior(summary: GSPISummary, path: Path, *, truth: dict | None = Non
     return path
 
 
+def _draw_keyframes(fig, ax, keyframes, keyframe_times, end: float) -> None:
+    """Key frames in evenly spaced slots of ``ax`` (x: seconds 0..end, y: 0..1), captioned with their time,
+    each drawn at its own aspect ratio (a square room stays square). Call after the figure's layout is set."""
+    fig.canvas.draw()
+    box = ax.get_window_extent()
+    px, py = box.width / end, box.height  # pixels per second, per unit of y
+    slot = end / len(keyframes)
+    for k, (img, tk) in enumerate(zip(keyframes, keyframe_times)):
+        aspect = img.shape[1] / img.shape[0]
+        h_px = min(0.86 * py, 0.92 * slot * px / aspect)
+        w, h = h_px * aspect / px, h_px / py
+        centre = (k + 0.5) * slot
+        ax.imshow(img, extent=(centre - w / 2, centre + w / 2, 0.12, 0.12 + h), aspect="auto")
+        ax.text(centre, 0.0, f"t = {tk:.1f} s", ha="center", va="bottom", fontsize=8)
+    ax.set_xlim(0, end)
+    ax.set_ylim(0, 1)
+
+
 def plot_timeline(summary: GSPISummary, path: Path, *, keyframes: np.ndarray | None = None,
                   keyframe_times=None, duration: float | None = None) -> Path:
     """Filtered goal-label posterior over time per agent (stacked), under key frames of the video."""
@@ -75,10 +93,6 @@ def plot_timeline(summary: GSPISummary, path: Path, *, keyframes: np.ndarray | N
     end = duration or float(t[-1])
     if keyframes is not None:
         ax = axes[0]
-        width = end / len(keyframes)
-        for k, (img, tk) in enumerate(zip(keyframes, keyframe_times)):  # evenly spaced slots, captioned with time
-            ax.imshow(img, extent=(k * width + 0.04 * width, (k + 1) * width - 0.04 * width, 0.12, 1), aspect="auto")
-            ax.text((k + 0.5) * width, 0.0, f"t = {tk:.1f} s", ha="center", va="bottom", fontsize=8)
         ax.set_xlim(0, end)
         ax.set_ylim(0, 1)
         ax.axis("off")
@@ -98,6 +112,8 @@ def plot_timeline(summary: GSPISummary, path: Path, *, keyframes: np.ndarray | N
         ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
+    if keyframes is not None:
+        _draw_keyframes(fig, axes[0], keyframes, keyframe_times, end)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -119,10 +135,6 @@ def plot_online_timeline(online: GSPISummary, offline: GSPISummary | None, path:
     row = 0
     if keyframes is not None:
         ax = axes[0]
-        width = end / len(keyframes)
-        for k, (img, tk) in enumerate(zip(keyframes, keyframe_times)):
-            ax.imshow(img, extent=(k * width + 0.04 * width, (k + 1) * width - 0.04 * width, 0.12, 1), aspect="auto")
-            ax.text((k + 0.5) * width, 0.0, f"t = {tk:.1f} s", ha="center", va="bottom", fontsize=8)
         ax.set_xlim(0, end)
         ax.set_ylim(0, 1)
         ax.axis("off")
@@ -154,6 +166,8 @@ def plot_online_timeline(online: GSPISummary, offline: GSPISummary | None, path:
         ax.set_ylabel("ESS")
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
+    if keyframes is not None:
+        _draw_keyframes(fig, axes[0], keyframes, keyframe_times, end)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -30,9 +30,10 @@ def test_cli_infer_tiny(tiny_stimulus_path, tmp_path, capsys):
     assert sum(summary["relationship"].values()) == pytest.approx(1.0)
     assert len(summary["timeline"]["times"]) == 6
     tree = xr.open_datatree(out / "posterior.nc")
-    assert {"posterior", "exact"} <= set(tree.children)
-    assert tree["exact"]["goal_label_prob"].dims == ("agent", "goal_label")
-    assert tree["posterior"]["strength_orange"].shape == (1, 200)
+    assert {"posterior", "prior", "log_likelihood", "probabilities"} <= set(tree.children)
+    assert tree["probabilities"]["goal_label_prob"].dims == ("agent", "goal_label")
+    assert tree["probabilities"].attrs["exact"] == 1
+    assert tree["posterior"]["strength_orange"].shape == (4, 50)  # 200 independent draws in 4 chains
     assert tree["posterior"].attrs["observer_beta"] == 20.0 and tree["posterior"].attrs["budget_simulations"] == 6
     for png in ("posterior.png", "timeline.png"):
         assert (out / png).stat().st_size > 0
@@ -91,7 +92,9 @@ def test_cli_smc_writes_online_and_offline_outputs(tiny_stimulus_path, tmp_path,
     import arviz as az
 
     dt = az.from_netcdf(out / "posterior.nc")
-    assert dt["posterior"]["goal_orange"].shape == (1, 3000) and "ess" in dt["smc"]
+    ess = round(1 / float((dt["sample_stats"]["weight"].values ** 2).sum()))
+    assert dt["posterior"]["goal_orange"].sizes["chain"] * dt["posterior"]["goal_orange"].sizes["draw"] in (
+        ess, ess - ess % 4) and "ess" in dt["sample_stats"] and "exact" in dt.children
     dt.close()
     # the tables the online run computed are the ones enumeration uses: a second run hits the cache
     assert len(list((out / "cache").glob("tables_*.npz"))) == 1

@@ -53,7 +53,8 @@ def test_gspi_reads_a_two_object_scene_with_its_17_labels(two_objects):
     assert run.prepared.n_goals == 15 and run.prepared.generic_labels == labels
     assert summary.goal_labels[0][8] == "ball2 → red"
     tree = from_exact(run, summary, draws=20, seed=0)
-    assert list(tree["exact"]["goal_label"].values) == list(labels)
+    assert list(tree["probabilities"]["goal_label"].values) == list(labels)
+    assert list(tree["posterior"]["goal_label"].values) == list(labels)
     truth = true_targets(stim)
     assert truth.goal_labels == labels and all(0 <= g < 17 for g in truth.goal)
 

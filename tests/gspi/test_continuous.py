@@ -263,12 +263,12 @@ def test_run_continuous_on_a_tiny_stimulus(tiny, tmp_path):
     dt = from_particles(run, summary, draws=200, seed=0)
     dt.to_netcdf(tmp_path / "posterior.nc")
     tree = xr.open_datatree(tmp_path / "posterior.nc")
-    assert {"posterior", "weights", "estimates"} <= set(tree.children)
+    assert {"posterior", "prior", "log_likelihood", "sample_stats", "probabilities"} <= set(tree.children)
     for name in NAMES:
         draws = tree["posterior"][f"strength_{name}"].values
-        assert draws.shape == (1, 200) and set(np.unique(draws)) <= set(particles.strengths[:, NAMES.index(name)])
+        assert draws.shape == (4, 50) and set(np.unique(draws)) <= set(particles.strengths[:, NAMES.index(name)])
         assert set(np.unique(tree["posterior"][f"alpha_{name}"].values)) <= set(mf.alphas)
-    assert tree["weights"].attrs["ess"] == pytest.approx(particles.ess)
+    assert tree["sample_stats"].attrs["ess"] == pytest.approx(particles.ess)
     plot_strength_posterior(particles, tmp_path / "strength.png", truth=stim.ground_truth)
     assert (tmp_path / "strength.png").stat().st_size > 0
 
