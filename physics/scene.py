@@ -142,12 +142,37 @@ def check_position(scene: SceneSpec, index: int, position, *, where: str, tolera
             raise SceneError(f"{where}: entity {ent.name!r} at ({x:.3f}, {y:.3f}) is inside wall {k}")
 
 
+MAX_SCENE_ENTITIES = 64  # the overlap check is quadratic; 64 is far more than any Flatland scene has
+
+
+def _is_colour(value) -> bool:
+    """A colour the renderer can draw: #rgb, #rrggbb (#rrggbbaa) or a CSS colour name."""
+    from PIL import ImageColor
+
+    if not isinstance(value, str) or len(value) > 64:
+        return False
+    try:
+        ImageColor.getrgb(value)
+    except ValueError:
+        return False
+    return True
+
+
 def validate_scene(scene: SceneSpec) -> SceneSpec:
     """Check a scene's fields and geometry; return it unchanged or raise SceneError."""
     if not (math.isfinite(scene.width) and math.isfinite(scene.height) and scene.width > 0 and scene.height > 0):
         raise SceneError(f"scene.width/height must be positive finite numbers, got {scene.width}x{scene.height}")
     if not scene.entities:
         raise SceneError("scene.entities: a scene needs at least one entity")
+    if len(scene.entities) > MAX_SCENE_ENTITIES:
+        raise SceneError(f"scene.entities: {len(scene.entities)} entities, more than {MAX_SCENE_ENTITIES}")
+    if not (math.isfinite(scene.wall_radius) and scene.wall_radius > 0):
+        raise SceneError(f"scene.wall_radius must be a positive number, got {scene.wall_radius}")
+    for what, items in (("landmarks", scene.landmarks), ("entities", scene.entities)):
+        for k, item in enumerate(items):
+            if not _is_colour(item.colour):
+                raise SceneError(f"scene.{what}[{k}].colour: {item.colour!r} is not a colour (#rgb, #rrggbb or a "
+                                 "CSS colour name)")
     names = scene.entity_names
     if len(set(names)) != len(names):
         raise SceneError(f"scene.entities: entity names must be unique, got {list(names)}")
@@ -158,6 +183,9 @@ def validate_scene(scene: SceneSpec) -> SceneSpec:
         vals = (*lm.lower, *lm.upper)
         if not all(math.isfinite(v) for v in vals) or lm.lower[0] >= lm.upper[0] or lm.lower[1] >= lm.upper[1]:
             raise SceneError(f"scene.landmarks: landmark {lm.name!r} has an empty or invalid box {lm.lower}-{lm.upper}")
+        if not (0 <= lm.lower[0] and lm.upper[0] <= scene.width and 0 <= lm.lower[1] and lm.upper[1] <= scene.height):
+            raise SceneError(f"scene.landmarks: landmark {lm.name!r} ({lm.lower}-{lm.upper}) is not inside the "
+                             f"{scene.width:g}x{scene.height:g} room")
     for k, wall in enumerate(scene.walls):
         if not all(math.isfinite(v) for v in (*wall.start, *wall.end)):
             raise SceneError(f"scene.walls[{k}]: non-finite coordinates")
@@ -190,10 +218,14 @@ _SCENE_KEYS = ("width", "height", "walls", "landmarks", "entities", "layout", "w
 def _pair(value, where: str) -> tuple[float, float]:
     if not (isinstance(value, (list, tuple)) and len(value) == 2):
         raise SceneError(f"{where} must be a pair of numbers, got {value!r}")
+    if any(isinstance(v, bool) for v in value):
+        raise SceneError(f"{where} must be a pair of numbers, got {value!r}")
     try:
         out = (float(value[0]), float(value[1]))
     except (TypeError, ValueError):
-        raise SceneError(f"{where} must be a pair of numbers, got {value!r}") from None
+        raise SceneError(f"{where} must be a pair of numbers, got {_short(value)}") from None
+    except OverflowError:
+        raise SceneError(f"{where} has a number too large for a float") from None
     if not all(math.isfinite(v) for v in out):
         raise SceneError(f"{where} has a non-finite value {value!r}")
     return out
@@ -201,10 +233,20 @@ def _pair(value, where: str) -> tuple[float, float]:
 
 def _number(value, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SceneError(f"{where} must be a number, got {value!r}")
-    if not math.isfinite(value):
+        raise SceneError(f"{where} must be a number, got {_short(value)}")
+    try:
+        out = float(value)
+    except OverflowError:
+        raise SceneError(f"{where} has a number too large for a float") from None
+    if not math.isfinite(out):
         raise SceneError(f"{where} has a non-finite value {value!r}")
-    return float(value)
+    return out
+
+
+def _short(value, limit: int = 80) -> str:
+    """``repr(value)``, cut to ``limit`` characters (a hostile file's values can be huge)."""
+    text = repr(value) if not isinstance(value, int) or value.bit_length() < 256 else f"<an integer of {value.bit_length()} bits>"
+    return text if len(text) <= limit else text[:limit] + "…"
 
 
 def _keys(data, expected: tuple[str, ...], where: str) -> None:

@@ -47,6 +47,13 @@ inside the room and clear of walls, attachments, actions, ground truth) and rais
 whose message starts with the file name and names the field. :func:`save_stimulus` runs the same in-memory
 checks (:func:`validate_stimulus`) before writing, so it never writes a file the loader would reject, and
 writes atomically. A save/load round trip is lossless (bit-identical arrays, equal dataclasses and dicts).
+
+Limits, checked before any array is read: at most ``MAX_FRAMES`` (216,000: two hours at 30 fps) frames and
+``MAX_ENTITIES`` (64) entities; ``meta`` at most ``MAX_META_BYTES`` (16 MB) of JSON nested at most
+``MAX_JSON_DEPTH`` (64) deep; no array whose ``.npy`` header declares more than ``MAX_ARRAY_BYTES`` (the
+positions of the largest stimulus) is read. Recorded motion must be physical: speeds up to ``MAX_SPEED``,
+at most ``MAX_JUMP`` per frame, no two entities' centres closer than half their radii's sum, and a held
+entity within ``MAX_HOLD_GAP`` of its holder. Whatever else goes wrong while reading is still a one-line :class:`StimulusError`.
 """
 
 from __future__ import annotations
@@ -86,6 +93,50 @@ GROUND_TRUTH_OPTIONAL = ("relationship", "generator", "outcomes")
 GOAL_KEYS = ("type", "entity", "target", "landmark")
 
 _READ_ERRORS = (zipfile.BadZipFile, EOFError, OSError, ValueError, zlib.error, KeyError)
+# Limits checked before any array is allocated (documented in the module docstring).
+MAX_ENTITIES = 64
+MAX_FRAMES = 216_000  # two hours at 30 fps
+MAX_META_BYTES = 16_000_000
+MAX_JSON_DEPTH = 64
+MAX_ARRAY_BYTES = MAX_FRAMES * MAX_ENTITIES * 2 * 8  # positions of the largest stimulus
+_UNEXPECTED = (OverflowError, RecursionError, MemoryError, ValueError, TypeError, KeyError, IndexError,
+               AttributeError, UnicodeError, zlib.error, zipfile.BadZipFile, EOFError)
+
+
+def _json_depth_ok(text: str, limit: int = MAX_JSON_DEPTH) -> bool:
+    """Whether no JSON container in ``text`` nests deeper than ``limit`` (brackets outside strings)."""
+    depth, in_string, escaped = 0, False, False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            if depth > limit:
+                return False
+        elif ch in "]}":
+            depth -= 1
+    return True
+
+
+def _array_header(where: str, archive, name: str) -> tuple[tuple, np.dtype]:
+    """(shape, dtype) of an archive member from its .npy header, read without loading the array."""
+    try:
+        with archive.zip.open(f"{name}.npy") as fh:
+            version = np.lib.format.read_magic(fh)
+            shape, _, dtype = (np.lib.format.read_array_header_1_0(fh) if version == (1, 0)
+                               else np.lib.format.read_array_header_2_0(fh))
+    except (KeyError, ValueError, SyntaxError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        _fail(where, f"{name}: the array header cannot be read; the file is truncated or corrupt ({exc})")
+    except Exception as exc:  # a corrupt header can make numpy's header parser raise anything
+        _fail(where, f"{name}: the array header cannot be read ({type(exc).__name__}: {exc})")
+    return tuple(shape), dtype
 
 
 @dataclass(frozen=True)
@@ -188,7 +239,14 @@ def _json_lossless(where: str, name: str, value) -> None:
 
 
 def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+    """A JSON number a float can hold (an integer of 400 digits is not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        float(value)
+    except OverflowError:
+        return False
+    return True
 
 
 def _check_number_list(where: str, name: str, value, length: int, *, positive: bool = False) -> None:
@@ -300,6 +358,49 @@ def _check_finite(where: str, name: str, arr: np.ndarray, scene: SceneSpec) -> N
         _fail(where, f"{name}: non-finite value {value} in frame {frame} (entity {scene.entities[i].name!r})")
 
 
+MAX_SPEED = 1000.0  # room units per second (a push of 45 moves a ball about 10 per second)
+MAX_JUMP = 3.0  # room units an entity may move between two frames (90 per second at 30 fps)
+MAX_HOLD_GAP = 0.6  # surface gap between an agent and what it holds (the grab reach is 0.3)
+MIN_CENTRE_FRACTION = 0.5  # two entities' centres at least this fraction of their radii's sum apart
+
+
+def _check_motion(where: str, stim: Stimulus) -> None:
+    """Physical invariants of recorded motion: speeds, jumps between frames, overlaps, holding distance."""
+    scene, frames = stim.scene, stim.frames
+    pos, vel = frames.positions, frames.velocities
+    names = [e.name for e in scene.entities]
+    speed = np.linalg.norm(vel, axis=-1)
+    if speed.size and speed.max() > MAX_SPEED:
+        f, e = (int(v) for v in np.unravel_index(int(np.argmax(speed)), speed.shape))
+        _fail(where, f"velocities: frame {f}: entity {names[e]!r} moves at {speed[f, e]:.3g} room units per "
+                     f"second, above {MAX_SPEED:g}")
+    start = np.array([e.position for e in scene.entities], dtype=float)[None]
+    jump = np.linalg.norm(np.diff(np.concatenate([start, pos]), axis=0), axis=-1)
+    if jump.size and jump.max() > MAX_JUMP:
+        f, e = (int(v) for v in np.unravel_index(int(np.argmax(jump)), jump.shape))
+        _fail(where, f"positions: frame {f}: entity {names[e]!r} jumps {jump[f, e]:.3g} room units in one frame "
+                     f"(at most {MAX_JUMP:g})")
+    radii = np.array([e.radius for e in scene.entities])
+    n = len(names)
+    for a in range(n):
+        for b in range(a + 1, n):
+            d = np.linalg.norm(pos[:, a] - pos[:, b], axis=-1)
+            bad = d < MIN_CENTRE_FRACTION * (radii[a] + radii[b])
+            if bad.any():
+                f = int(np.argmax(bad))
+                _fail(where, f"positions: frame {f}: entities {names[a]!r} and {names[b]!r} overlap (centres "
+                             f"{d[f]:.3g} apart, radii {radii[a]:.3g} and {radii[b]:.3g})")
+    for k, agent in enumerate(scene.agent_indices):
+        held = frames.attached[:, k]
+        for f in np.flatnonzero(held >= 0):
+            e = int(held[f])
+            gap = float(np.linalg.norm(pos[f, agent] - pos[f, e]) - radii[agent] - radii[e])
+            if gap > MAX_HOLD_GAP:
+                _fail(where, f"attached: frame {int(f)}: {names[agent]!r} holds {names[e]!r} {gap:.3g} room units "
+                             f"away (at most {MAX_HOLD_GAP:g})")
+                break
+
+
 def validate_stimulus(stim: Stimulus, *, where: str = "stimulus") -> Stimulus:
     """Check every in-memory field of ``stim``; return it unchanged or raise StimulusError.
 
@@ -358,6 +459,7 @@ def validate_stimulus(stim: Stimulus, *, where: str = "stimulus") -> Stimulus:
             frame, k = (int(v) for v in np.argwhere(selfs)[0])
             _fail(where, f"attached: frame {frame}: agent {scene.entities[scene.agent_indices[k]].name!r} "
                          f"is attached to itself")
+    _check_motion(where, stim)
 
     if stim.actions is not None:
         acts = stim.actions
@@ -418,10 +520,15 @@ def save_stimulus(path: str | os.PathLike, stim: Stimulus) -> Path:
 def _parse_meta(where: str, raw) -> dict:
     if raw.shape != () or raw.dtype.kind != "U":
         _fail(where, f"meta: expected a 0-d unicode string holding JSON, got dtype {raw.dtype} shape {raw.shape}")
+    text = str(raw[()])
+    if not _json_depth_ok(text):
+        _fail(where, f"meta: JSON nested deeper than {MAX_JSON_DEPTH} levels")
     try:
-        meta = json.loads(str(raw[()]))
+        meta = json.loads(text)
     except json.JSONDecodeError as exc:
         _fail(where, f"meta: not valid JSON ({exc})")
+    except (ValueError, RecursionError) as exc:  # e.g. an integer of more than 4,300 digits
+        _fail(where, f"meta: cannot be read ({exc})")
     if not isinstance(meta, dict):
         _fail(where, f"meta: expected a JSON object, got {type(meta).__name__}")
     if meta.get("format") != FORMAT_NAME:
@@ -442,8 +549,11 @@ def _parse_meta(where: str, raw) -> dict:
     for key in ("n_frames", "n_entities", "n_agents"):
         if isinstance(meta[key], bool) or not isinstance(meta[key], int):
             _fail(where, f"{key}: expected an integer, got {meta[key]!r}")
+    for key, cap in (("n_frames", MAX_FRAMES), ("n_entities", MAX_ENTITIES), ("n_agents", MAX_ENTITIES)):
+        if not 0 <= meta[key] <= cap:
+            _fail(where, f"{key}: {meta[key]} is outside 0..{cap} (the loader's limit)")
     if not _is_number(meta["fps"]) or not math.isfinite(meta["fps"]):
-        _fail(where, f"fps: expected a finite number, got {meta['fps']!r}")
+        _fail(where, f"fps: expected a finite number, got {meta['fps']!r}"[:200])
     if not isinstance(meta["has_actions"], bool):
         _fail(where, f"has_actions: expected true or false, got {meta['has_actions']!r}")
     if not isinstance(meta["metadata"], dict):
@@ -465,7 +575,19 @@ def _parse_params(where: str, data) -> PhysicsParams:
 
 
 def load_stimulus(path: str | os.PathLike) -> Stimulus:
-    """Read and fully validate a stimulus file; every problem raises StimulusError naming file and field."""
+    """Read and fully validate a stimulus file; every problem raises StimulusError naming file and field.
+
+    Limits (``MAX_FRAMES``, ``MAX_ENTITIES``, JSON nesting ``MAX_JSON_DEPTH``, ``MAX_META_BYTES``) and every
+    array's shape and dtype (from its header) are checked before an array is read."""
+    try:
+        return _load_stimulus(path)
+    except StimulusError:
+        raise
+    except _UNEXPECTED as exc:  # the checks above should leave nothing for this net; it keeps the promise
+        raise StimulusError(f"{path}: cannot be read ({type(exc).__name__}: {str(exc)[:200]})") from None
+
+
+def _load_stimulus(path: str | os.PathLike) -> Stimulus:
     where = str(path)
     path = Path(path)
     if not path.exists():
@@ -499,6 +621,10 @@ def load_stimulus(path: str | os.PathLike) -> Stimulus:
 
         if "meta" not in names:
             _fail(where, "meta: missing entry (not a Flatland stimulus file)")
+        meta_shape, meta_dtype = _array_header(where, archive, "meta")
+        if meta_shape != () or meta_dtype.kind != "U" or meta_dtype.itemsize > MAX_META_BYTES:
+            _fail(where, f"meta: expected a 0-d unicode string of at most {MAX_META_BYTES} bytes, got dtype "
+                         f"{meta_dtype} shape {meta_shape}")
         meta = _parse_meta(where, read("meta"))
         expected = {"meta", *FRAME_ENTRIES} | ({"actions"} if meta["has_actions"] else set())
         missing = [k for k in ("meta", *FRAME_ENTRIES, "actions") if k in expected - names]
@@ -509,6 +635,16 @@ def load_stimulus(path: str | os.PathLike) -> Stimulus:
         if extra:
             hint = " (meta.has_actions is false)" if extra == ["actions"] else ""
             _fail(where, f"unknown entr{'y' if len(extra) == 1 else 'ies'} {', '.join(extra)}{hint}")
+        for name in (*FRAME_ENTRIES, "actions"):  # nothing larger than a stimulus can be is read
+            if name not in expected:
+                continue
+            shape, dtype = _array_header(where, archive, name)
+            if dtype.hasobject:
+                continue  # read() names it: pickled objects
+            size = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            if size > MAX_ARRAY_BYTES:
+                _fail(where, f"{name}: the array header declares shape {shape} of {dtype} ({size:,} bytes), more "
+                             f"than a stimulus of {MAX_FRAMES} frames and {MAX_ENTITIES} entities holds")
         arrays = {name: read(name) for name in (*FRAME_ENTRIES, "actions") if name in expected}
 
     try:
@@ -540,5 +676,6 @@ def load_stimulus(path: str | os.PathLike) -> Stimulus:
 
 __all__ = [
     "FORMAT_NAME", "FORMAT_VERSION", "SUPPORTED_VERSIONS", "POSITION_TOLERANCE", "StimulusError", "Stimulus",
+    "MAX_ARRAY_BYTES", "MAX_HOLD_GAP", "MAX_JUMP", "MAX_SPEED", "MAX_ENTITIES", "MAX_FRAMES", "MAX_JSON_DEPTH", "MAX_META_BYTES",
     "validate_stimulus", "validate_ground_truth", "save_stimulus", "load_stimulus",
 ]

@@ -8,6 +8,11 @@ Format ``flatland-stream/1`` (one JSON object per line, floats written losslessl
   until its ``timeout``.
 
 A follower only consumes complete lines (ending in a newline), so it never sees a half-written frame.
+
+Every frame is checked as a stimulus file's frames are: positions inside the room and clear of walls (within
+the loader's ``POSITION_TOLERANCE``), speeds below ``MAX_SPEED``, attachments integers naming another
+entity (or -1); a line longer than ``MAX_LINE`` characters or nested deeper than the loader's JSON limit is
+refused. Every error names the file, the line and the reason.
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ from .world import Frames, WorldState, frozen_state
 
 FORMAT = "flatland-stream/1"
 FIELDS = Frames._fields
+MAX_LINE = 4_000_000
+MAX_SPEED = 1000.0  # room units per second: far above any push (a 45-force push moves a ball about 10 per s)
 
 
 
@@ -84,7 +91,12 @@ def _lines(path: Path, *, follow: bool, poll: float, timeout: float) -> Iterator
     buffer = ""
     with open(path, encoding="utf-8") as fh:
         while True:
-            chunk = fh.readline()
+            try:
+                chunk = fh.readline(MAX_LINE + 1)
+            except UnicodeDecodeError:
+                raise StreamError(f"{path}:{number + 1}: not UTF-8 text") from None
+            if len(chunk) > MAX_LINE:
+                raise StreamError(f"{path}:{number + 1}: line longer than {MAX_LINE} characters")
             if chunk:
                 buffer += chunk
                 if not buffer.endswith("\n"):
@@ -122,8 +134,10 @@ def read_stream(path: str | os.PathLike, *, follow: bool = True, poll: float = 0
     try:
         scene = scene_from_dict(header["scene"], where=f"{path}:1: scene")
         params = PhysicsParams.from_dict(header["physics"])
-    except (KeyError, TypeError, ValueError) as err:
+    except (KeyError, TypeError, ValueError, OverflowError, AttributeError) as err:
         raise StreamError(f"{path}:1: bad header: {err}") from None
+    from .scene import SceneError, check_position
+    from .stimulus import POSITION_TOLERANCE
     n, m = len(scene.entities), len(scene.agent_indices)
     shapes = {"positions": (n, 2), "velocities": (n, 2), "angles": (n,), "angular_velocities": (n,),
               "attached": (m,)}
@@ -137,15 +151,37 @@ def read_stream(path: str | os.PathLike, *, follow: bool = True, poll: float = 0
             if obj.get("frame") != expected:
                 raise StreamError(f"{path}:{number}: expected frame {expected}, got {obj.get('frame')!r}")
             arrays = {}
+            where = f"{path}:{number}: frame {expected}"
             for name, shape in shapes.items():
-                dtype = np.int64 if name == "attached" else np.float64
+                if name == "attached":
+                    raw = obj.get(name)
+                    if (not isinstance(raw, list) or len(raw) != m
+                            or any(isinstance(v, bool) or not isinstance(v, int) for v in raw)):
+                        raise StreamError(f"{where}: 'attached' must be {m} integers")
+                    for k, held in enumerate(raw):
+                        agent = scene.agent_indices[k]
+                        if held != -1 and not (0 <= held < n and held != agent):
+                            raise StreamError(f"{where}: {scene.entities[agent].name} holds {held}, which is not "
+                                              "another entity's index (or -1)")
+                    arrays[name] = np.asarray(raw, dtype=np.int64)
+                    continue
                 try:
-                    arr = np.asarray(obj[name], dtype=dtype)
-                except (KeyError, TypeError, ValueError):
-                    raise StreamError(f"{path}:{number}: frame {expected}: missing or non-numeric {name!r}") from None
-                if arr.shape != shape or (dtype == np.float64 and not np.isfinite(arr).all()):
-                    raise StreamError(f"{path}:{number}: frame {expected}: {name!r} must be finite with shape {shape}")
+                    arr = np.asarray(obj[name], dtype=np.float64)
+                except (KeyError, TypeError, ValueError, OverflowError):
+                    raise StreamError(f"{where}: missing or non-numeric {name!r}") from None
+                if arr.shape != shape or not np.isfinite(arr).all():
+                    raise StreamError(f"{where}: {name!r} must be finite with shape {shape}")
                 arrays[name] = arr
+            speed = np.linalg.norm(arrays["velocities"], axis=1)
+            if speed.max(initial=0.0) > MAX_SPEED:
+                k = int(np.argmax(speed))
+                raise StreamError(f"{where}: {scene.entities[k].name} moves at {speed[k]:.3g} room units per "
+                                  f"second, above {MAX_SPEED:g}")
+            for k in range(n):
+                try:
+                    check_position(scene, k, arrays["positions"][k], where=where, tolerance=POSITION_TOLERANCE)
+                except SceneError as err:
+                    raise StreamError(str(err)) from None
             expected += 1
             yield frozen_state(*(arrays[name] for name in FIELDS))
 
@@ -153,13 +189,19 @@ def read_stream(path: str | os.PathLike, *, follow: bool = True, poll: float = 0
 
 
 def _parse(path: Path, number: int, line: str) -> dict:
+    from .stimulus import _json_depth_ok
+
+    if not _json_depth_ok(line):
+        raise StreamError(f"{path}:{number}: JSON nested too deeply")
     try:
         obj = json.loads(line)
     except json.JSONDecodeError as err:
         raise StreamError(f"{path}:{number}: not JSON: {err.msg}") from None
+    except (ValueError, RecursionError) as err:  # e.g. an integer of more than 4,300 digits
+        raise StreamError(f"{path}:{number}: cannot be read ({err})") from None
     if not isinstance(obj, dict):
         raise StreamError(f"{path}:{number}: each line must be a JSON object")
     return obj
 
 
-__all__ = ["FORMAT", "StreamError", "StreamHeader", "StreamWriter", "write_stream", "read_stream"]
+__all__ = ["MAX_LINE", "MAX_SPEED", "FORMAT", "StreamError", "StreamHeader", "StreamWriter", "write_stream", "read_stream"]

@@ -26,6 +26,7 @@ from flatland_ppl.errors import SettingsError
 from flatland_ppl.parallel import imap_progress
 from flatland_ppl.physics import DEFAULT_PARAMS, LAYOUTS, Frames, SceneError, make_scene, reset
 from flatland_ppl.physics.build import DEFAULT_ENTITIES
+from flatland_ppl.physics.files import atomic_open
 from flatland_ppl.physics.stimulus import Stimulus, StimulusError, load_stimulus, save_stimulus
 from flatland_ppl.vocabulary import pair_relationship
 
@@ -276,14 +277,19 @@ def _worker(job):
     return index
 
 
-def _complete(path: Path) -> bool:
+def _complete(path: Path, index: int | None = None, seed: int | None = None) -> bool:
+    """Whether ``path`` holds stimulus ``index`` of the run ``seed``: a valid file whose ground truth says so
+    (a stimulus copied over another is not complete, and is generated again)."""
     if not path.exists():
         return False
     try:
-        load_stimulus(path)
-        return True
+        stim = load_stimulus(path)
     except StimulusError:
         return False
+    if index is None:
+        return True
+    truth = stim.ground_truth or {}
+    return truth.get("seed") == seed and (truth.get("generator") or {}).get("index") == index
 
 
 def generate(out: Path, *, n: int, seed: int, config: GeneratorConfig = GeneratorConfig(), workers: int | None = None,
@@ -295,12 +301,17 @@ def generate(out: Path, *, n: int, seed: int, config: GeneratorConfig = Generato
     settings = out / "generator.json"
     wanted = {"seed": seed, "config": _jsonable(asdict(config))}
     if settings.exists():
-        previous = _renamed_settings(json.loads(settings.read_text()))
+        try:
+            previous = _renamed_settings(json.loads(settings.read_text()))
+        except (OSError, ValueError, RecursionError) as err:
+            raise SettingsError(f"{settings}: cannot be read ({str(err)[:200]}); delete it to start the folder "
+                                "again") from None
         if previous != wanted:
             raise SettingsError(f"{out} holds stimuli generated with other settings ({settings}); use another --out")
     else:
-        settings.write_text(json.dumps(wanted, indent=1))
-    todo = [i for i in range(n) if not _complete(out / f"stim_{i:05d}.npz")]
+        with atomic_open(settings, "w", encoding="utf-8") as fh:
+            json.dump(wanted, fh, indent=1)
+    todo = [i for i in range(n) if not _complete(out / f"stim_{i:05d}.npz", i, seed)]
     jobs = [(i, seed, config, str(out)) for i in todo]
     for _ in imap_progress(_worker, jobs, workers=workers, desc="generate", unit="stim", progress=progress, total=n,
                            initial=n - len(todo)):

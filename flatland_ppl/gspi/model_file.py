@@ -29,9 +29,14 @@ likelihood is.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import math
+import os
+import signal
 import sys
+import threading
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -47,6 +52,55 @@ NOISE_GRIDS = {"BETAS": "beta", "ACTION_TEMPERATURES": "action_temperature", "LA
 OBSERVER_CONSTANTS = {"BETA": "beta", "ACTION_TEMPERATURE": "action_temperature", "LAPSE": "lapse",
                       "OBJECTIVE_TEMPERATURE": "objective_temperature",
                       "OWN_WEIGHT_WHEN_SOCIAL": "own_weight_when_social"}
+
+
+#: Seconds a model file may take to import, and its model to be traced once (``FLATLAND_MODEL_TIMEOUT``).
+MODEL_TIMEOUT = 60.0
+
+
+def model_timeout() -> float:
+    """The time limit of importing a model file and tracing its model (``FLATLAND_MODEL_TIMEOUT``, seconds)."""
+    raw = os.environ.get("FLATLAND_MODEL_TIMEOUT")
+    if raw is None:
+        return MODEL_TIMEOUT
+    try:
+        value = float(raw)
+    except ValueError:
+        raise ModelError(f"FLATLAND_MODEL_TIMEOUT must be a number of seconds, got {raw!r}") from None
+    if not value > 0:
+        raise ModelError(f"FLATLAND_MODEL_TIMEOUT must be positive, got {raw!r}")
+    return value
+
+
+@contextlib.contextmanager
+def time_limit(seconds: float, what: str):
+    """Raise ModelError ``what`` if the block takes longer than ``seconds`` (POSIX main thread; elsewhere no
+    limit is set)."""
+    usable = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
+    if not usable:
+        yield
+        return
+
+    def expired(signum, frame):
+        raise ModelError(f"{what} took longer than {seconds:g} s (FLATLAND_MODEL_TIMEOUT); an endless loop?")
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def model_line(path, err: BaseException) -> str:
+    """``path:LINE`` of the deepest frame of ``err``'s traceback inside the model file (else ``path``)."""
+    target = str(Path(path).resolve())
+    line = None
+    for frame in traceback.extract_tb(err.__traceback__):
+        if str(Path(frame.filename).resolve()) == target:
+            line = frame.lineno
+    return f"{path}:{line}" if line is not None else str(path)
 
 
 @dataclass(frozen=True)
@@ -125,12 +179,18 @@ def load_model_file(path: str | Path | None = None) -> ModelFile:
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     try:
-        with jax.enable_x64(True):
+        with jax.enable_x64(True), time_limit(model_timeout(), f"{path}: importing the model file"):
             spec.loader.exec_module(module)
+    except ModelError:
+        raise
     except SyntaxError as err:
         raise ModelError(f"{path}:{err.lineno}: syntax error: {err.msg}") from None
+    except SystemExit as err:
+        raise ModelError(f"{model_line(path, err)}: the model file called sys.exit({err.code!r}) while it was "
+                         "imported; a model file must not end the program") from None
     except Exception as err:  # a user's file can raise anything on import
-        raise ModelError(f"{path}: importing the model file failed: {type(err).__name__}: {err}") from None
+        raise ModelError(f"{model_line(path, err)}: importing the model file failed: {type(err).__name__}: "
+                         f"{err}") from None
     finally:
         sys.modules.pop(name, None)
     model = getattr(module, "model", None)
@@ -183,4 +243,4 @@ def load_model_file(path: str | Path | None = None) -> ModelFile:
     return ModelFile(path, model, strengths, alphas, observer, strength_range, tuple(noise), goal_types)
 
 
-__all__ = ["DEFAULT_MODEL", "ModelFile", "NOISE_GRIDS", "OBSERVER_CONSTANTS", "ROOT_MODELS", "load_model_file"]
+__all__ = ["DEFAULT_MODEL", "MODEL_TIMEOUT", "ModelFile", "model_line", "model_timeout", "time_limit", "NOISE_GRIDS", "OBSERVER_CONSTANTS", "ROOT_MODELS", "load_model_file"]

@@ -16,7 +16,7 @@ import jax
 import numpy as np
 
 from flatland_ppl.errors import ModelError
-from flatland_ppl.gspi.model_file import ModelFile
+from flatland_ppl.gspi.model_file import ModelFile, model_line, model_timeout, time_limit
 from flatland_ppl.gspi.prepare import Prepared, prepare
 from flatland_ppl.gspi.tables import Tables, compute_tables, compute_tables_with_predictions
 from flatland_ppl.inference.enumerate import EnumerationError, EnumerationResult, enumerate_model
@@ -69,9 +69,20 @@ def site_size(prepared: Prepared, site: str) -> int:
 
 
 def prior_grid(prepared: Prepared) -> np.ndarray:
-    """log p(H) over (g_i, f_i, alpha_i, g_j, f_j, alpha_j) as the model file declares it."""
-    with jax.enable_x64(True):
-        return enumerate_checked(prepared, NullLikelihood(prepared.likelihood()))[1]
+    """log p(H) over (g_i, f_i, alpha_i, g_j, f_j, alpha_j) as the model file declares it. The model is
+    traced under the model-file time limit, and what it raises is reported on one line with its line."""
+    path = prepared.model.path
+    try:
+        with jax.enable_x64(True), time_limit(model_timeout(), f"{path}: tracing model()"):
+            return enumerate_checked(prepared, NullLikelihood(prepared.likelihood()))[1]
+    except ModelError:
+        raise
+    except SystemExit as err:
+        raise ModelError(f"{model_line(path, err)}: model() called sys.exit({err.code!r}); a model file must not "
+                         "end the program") from None
+    except Exception as err:  # the user's model() can raise anything
+        raise ModelError(f"{model_line(path, err)}: model() failed: {type(err).__name__}: "
+                         f"{str(err).splitlines()[0] if str(err) else ''}") from None
 
 
 def run_exact(stimulus: Stimulus, model: ModelFile | str | Path | None = None, *,

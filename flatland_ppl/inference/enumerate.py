@@ -142,6 +142,12 @@ def enumerate_model(model: Callable, *args, **kwargs) -> EnumerationResult:
     """The exact joint, posterior and log evidence over all latent sites of ``model``."""
     sites = latent_sites(model, *args, **kwargs)
     joint, _ = _joint(model, sites, args, kwargs)
+    nan = np.isnan(joint)
+    if nan.any():
+        first = np.unravel_index(int(np.flatnonzero(nan.ravel())[0]), joint.shape)
+        where = ", ".join(f"{name}={support[i]}" for (name, support), i in zip(sites, first))
+        raise EnumerationError(f"the model's log density is NaN for {int(nan.sum())} of {nan.size} hypotheses "
+                               f"(the first: {where}); a factor or a prior probability is NaN")
     if not np.isfinite(joint).any():
         raise EnumerationError("every hypothesis has zero probability (the joint is -inf everywhere)")
     log_ev = float(np.logaddexp.reduce(joint.ravel()))

@@ -7,6 +7,7 @@ import pytest
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate, generate_one
 from flatland_ppl.cli import main
+from flatland_ppl.errors import SettingsError
 from flatland_ppl.physics.stimulus import load_stimulus
 from flatland_ppl.vocabulary import pair_relationship
 
@@ -66,3 +67,31 @@ def test_closed_rooms_give_finite_rewards_and_a_stimulus():
     assert np.isfinite(phi) and phi < -50
     stim = generate_one(6, 100, GeneratorConfig(duration=1.0, simulations=20, depth=3))
     assert stim.scene.layout == "split-v-closed" and np.isfinite(stim.frames.positions).all()
+
+
+def test_a_stimulus_copied_over_another_is_generated_again_on_resume(tmp_path):
+    """Issue #15: a valid stimulus copied over another (stim_00001 over stim_00003) is detected by its own index
+    and seed, regenerated, and the manifest lists every index once."""
+    config = GeneratorConfig(duration=0.3, simulations=4, depth=2)
+    generate(tmp_path, n=4, seed=3, config=config, workers=1, progress=False)
+    original = (tmp_path / "stim_00003.npz").read_bytes()
+    (tmp_path / "stim_00003.npz").write_bytes((tmp_path / "stim_00001.npz").read_bytes())
+    generate(tmp_path, n=4, seed=3, config=config, workers=1, progress=False)
+    assert load_stimulus(tmp_path / "stim_00003.npz") == load_stimulus_from_bytes(original, tmp_path)
+    with open(tmp_path / "manifest.csv") as fh:
+        assert [int(r["index"]) for r in csv.DictReader(fh)] == [0, 1, 2, 3]
+
+
+def load_stimulus_from_bytes(data, folder):
+    path = folder / "original.npz"
+    path.write_bytes(data)
+    return load_stimulus(path)
+
+
+def test_a_truncated_generator_json_is_named(tmp_path):
+    config = GeneratorConfig(duration=0.3, simulations=4, depth=2)
+    generate(tmp_path, n=1, seed=3, config=config, workers=1, progress=False)
+    settings = tmp_path / "generator.json"
+    settings.write_text(settings.read_text()[:40])
+    with pytest.raises(SettingsError, match=r"generator.json: cannot be read \(.*\); delete it"):
+        generate(tmp_path, n=1, seed=3, config=config, workers=1, progress=False)

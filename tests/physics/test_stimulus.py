@@ -465,7 +465,8 @@ def test_hand_written_good_file_loads(tmp_path, good_file, stim):
 
 
 @pytest.mark.parametrize("penetration, ok", [(0.1, True), (0.2, False)])
-def test_positions_tolerate_slight_penetration(tmp_path, good_file, penetration, ok):
+def test_positions_tolerate_slight_penetration(tmp_path, good_file, penetration, ok, monkeypatch):
+    monkeypatch.setattr(stimulus_module, "MAX_JUMP", 100.0)  # the entities are placed by hand, not moved there
     entries = _entries(good_file)
     entries["positions"][20, 0] = (1.0 - penetration, 12.0)  # orange, radius 1, against the west wall
     entries["positions"][21, 2] = (10.0 + 0.2 + 1.2 - 0.05 - penetration, 4.0)  # ball against the inner wall

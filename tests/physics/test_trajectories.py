@@ -50,10 +50,10 @@ def recording(**entity_shape):
             "entities": [{"name": "a", "kind": "agent", "shape": shape, "mass": 2 * math.pi},
                          {"name": "b", "kind": "agent", "shape": {"circle": {"radius": 0.5}}},
                          {"name": "o", "kind": "object", "shape": {"circle": {"radius": 0.5}}}],
-            "frames": [{"t": 0.0, "positions": {"a": [2, 2], "b": [8, 8], "o": [8, 2]}},
-                       {"t": 0.1, "positions": {"a": [2.3, 2], "b": [8, 8], "o": [8, 2]},
+            "frames": [{"t": 0.0, "positions": {"a": [2, 2], "b": [8, 8], "o": [8, 7]}},
+                       {"t": 0.1, "positions": {"a": [2.3, 2], "b": [8, 8], "o": [8, 7]},
                         "attached": {"b": "o"}},
-                       {"t": 0.2, "positions": {"a": [2.6, 2], "b": [8, 8], "o": [8, 2]}}]}
+                       {"t": 0.2, "positions": {"a": [2.6, 2], "b": [8, 8], "o": [8, 7]}}]}
 
 
 def test_conversion_rules_on_a_hand_built_recording():
@@ -100,7 +100,7 @@ def broken(change):
      r"frame 2 \(t = 0.2 s\): entity 'a' at \(5.000, 2.000\) is 1.0\d* inside wall 0"),
     (lambda d: d["frames"][1]["positions"].update(b=[9.9, 8.0]),
      r"frame 1 \(t = 0.1 s\): entity 'b' at \(9.900, 8.000\) reaches 0.400 beyond the 10x10 room"),
-    (lambda d: d["frames"][2]["positions"].update(b=[8.0, 2.2]),
+    (lambda d: d["frames"][2]["positions"].update(b=[8.0, 6.8]),
      r"frame 2 \(t = 0.2 s\): entities 'b' and 'o' overlap by 0.800"),
     (lambda d: d["frames"][2].update(t=0.1), r"frames\[2\].t: times must increase, got 0.1 after 0.1"),
     (lambda d: d["frames"][0].update(t=0.05), r"frames\[0\].t: the first frame is the initial state, at t = 0"),
