@@ -7,9 +7,11 @@ from pathlib import Path
 from flatland_ppl.cli.options import (
     HelpFormatter,
     add_budget_flags,
+    add_model_timeout,
     add_observer_flags,
     add_quiet,
     add_workers,
+    apply_model_timeout,
     budget,
     execution,
     observer_overrides,
@@ -55,7 +57,8 @@ def add_evaluate(sub) -> None:
     p.add_argument("--humans", type=Path, default=None,
                    help="human responses (CSV, see flatland_ppl/evaluation/humans.py; default: none)")
     p.add_argument("--model", type=Path, default=None,
-                   help="NumPyro model file for GSPI, Python that runs with your rights (default: models/gspi.py)")
+                   help="NumPyro model file for GSPI, Python that runs with your rights (default: models/gspi_robust.py)")
+    add_model_timeout(p)
     add_workers(p)
     p.add_argument("--scheduler", default=None,
                    help="run GSPI on the Dask cluster at this address, tcp://host:port (default: local processes; "
@@ -73,6 +76,7 @@ def add_evaluate(sub) -> None:
 def cmd_evaluate(args) -> int:
     from flatland_ppl.evaluation.evaluate import evaluate, table_markdown
 
+    apply_model_timeout(args)
     table = evaluate(args.test, args.cues, args.out, model=args.model, humans=args.humans,
                      observer=observer_overrides(args), budget=budget(args),
                      execution=execution(args, args.cache_dir), scheduler=args.scheduler, n_boot=args.bootstrap)

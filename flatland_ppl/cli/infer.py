@@ -19,9 +19,11 @@ import numpy as np
 from flatland_ppl.cli.options import (
     HelpFormatter,
     add_budget_flags,
+    add_model_timeout,
     add_observer_flags,
     add_quiet,
     add_workers,
+    apply_model_timeout,
     budget,
     execution,
     fraction,
@@ -43,7 +45,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("stimulus", type=Path, help="stimulus file (.npz), or with --method smc a stream file (.jsonl) "
                         "that may still be being written")
     parser.add_argument("--model", type=Path, default=None,
-                        help="NumPyro model file, Python that runs with your rights (default: models/gspi.py)")
+                        help="NumPyro model file, Python that runs with your rights (default: models/gspi_robust.py)")
+    add_model_timeout(parser)
     parser.add_argument("--method", choices=METHODS, default="enum",
                         help="enum: exact enumeration; smc: online sequential Monte Carlo, step by step (or SMC over "
                              "continuous strengths); is: importance sampling over continuous strengths")
@@ -179,6 +182,7 @@ def cmd_infer(args) -> int:
     from flatland_ppl.results.outputs import readable_table, write_exact_outputs
     from flatland_ppl.results.summary import plain_language, summarise
 
+    apply_model_timeout(args)
     mf = load_model_file(args.model)  # fail early, before any planning
     if mf.continuous:
         if args.method == "enum":

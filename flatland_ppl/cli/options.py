@@ -163,3 +163,18 @@ def refuse_file_out(args, command: str, what: str) -> None:
 __all__ = ["HelpFormatter", "add_budget_flags", "add_observer_flags", "add_quiet", "add_workers", "budget",
            "execution", "floats", "fraction", "ints", "margin", "non_negative", "observer_overrides", "positions",
            "positive", "probability_below_one", "refuse_file_out"]
+
+
+def add_model_timeout(parser) -> None:
+    """``--model-timeout``: the time limit of importing the model file and tracing its model()."""
+    parser.add_argument("--model-timeout", type=positive(float), default=None,
+                        help="seconds the model file may take to import and its model() to be traced (default: "
+                             "FLATLAND_MODEL_TIMEOUT, else 60)")
+
+
+def apply_model_timeout(args) -> None:
+    """Make ``--model-timeout`` the limit of this process and its workers."""
+    import os
+
+    if getattr(args, "model_timeout", None) is not None:
+        os.environ["FLATLAND_MODEL_TIMEOUT"] = repr(float(args.model_timeout))

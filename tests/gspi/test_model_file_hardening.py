@@ -78,3 +78,11 @@ def test_the_command_exits_2_not_0_on_a_model_file_that_exits(tmp_path, tiny_sti
                            str(path), "--out", str(tmp_path / "out")], capture_output=True, text=True)
     assert done.returncode == 2 and "sys.exit(0)" in done.stderr and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_the_model_timeout_flag_sets_the_limit(tmp_path, tiny_stimulus_path):
+    path = model_file(tmp_path, top="while True:\n    pass")
+    done = subprocess.run([sys.executable, "-m", "flatland_ppl.cli", "infer", str(tiny_stimulus_path), "--model",
+                           str(path), "--model-timeout", "1", "--out", str(tmp_path / "out")], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 2 and "took longer than 1 s" in done.stderr and "Traceback" not in done.stderr
