@@ -2,7 +2,7 @@
 
 Each case is one mutated input given to the loader a user's command calls (``load_stimulus``, ``read_stream``
 read to the end, ``load_model_file`` then tracing ``model()`` as ``flatland infer`` does before planning,
-``load_human_csv``), under a 20 s limit. Outcomes: ``accepted`` (and then the documented invariants are
+``load_human_csv``, ``load_cue_models`` then judging a stimulus), under a 20 s limit. Outcomes: ``accepted`` (and then the documented invariants are
 re-checked: the stimulus validates again, every stream frame is inside the room, the model file's prior is
 a distribution), ``rejected`` (a ``FlatlandError`` on one line naming the file), ``unnamed`` (a
 ``FlatlandError`` whose message does not name the file), ``uncaught`` (any other exception: a traceback for
@@ -11,7 +11,7 @@ replaced by extreme or wrong-typed ones (10**400, 1e308, -1, 0, true, "", nestin
 deleted or added; array entries made non-finite, huge, of another dtype or shape; model-file numbers and
 statements replaced (10**400, NaN, raise, sys.exit, an endless loop); CSV cells and lines.
 
-    .venv/bin/python benchmarks/fuzz.py --stimuli 2000 --streams 300 --models 300 --csvs 300
+    .venv/bin/python benchmarks/fuzz.py --stimuli 2000 --streams 300 --models 300 --csvs 300 --cues 300
 """
 
 from __future__ import annotations
@@ -226,6 +226,24 @@ def csv_case(base: Path, out: Path, rng: np.random.Generator) -> Path:
     return out
 
 
+def cues_case(base: Path, out: Path, rng: np.random.Generator) -> Path:
+    """A copy of the trained cue-model folder ``base`` with one file mutated: a JSON file's values, or the bytes
+    of a JSON or array file."""
+    import shutil
+
+    shutil.copytree(base, out)
+    files = sorted(p for p in out.rglob("*") if p.is_file())
+    target = files[int(rng.integers(len(files)))]
+    if target.suffix == ".json" and rng.random() < 0.6:
+        try:
+            target.write_text(_dumps(mutate_json(json.loads(target.read_text()), rng)))
+            return out
+        except ValueError:
+            pass
+    target.write_bytes(mutate_bytes(target.read_bytes(), rng))
+    return out
+
+
 # -- the loaders under test ----------------------------------------------------------------------------------
 
 def check_stimulus(path: Path):
@@ -268,6 +286,35 @@ def check_csv(path: Path):
     return lambda: load_human_csv(path)
 
 
+def check_cues(path: Path):
+    from flatland_ppl.evaluation.cues.train import load_cue_models
+    from flatland_ppl.physics.stimulus import load_stimulus
+
+    def run():
+        models = load_cue_models(path)
+        stim = load_stimulus(path.parent / "cue_probe.npz")
+        for name, model in models.items():  # an accepted folder judges a stimulus with valid distributions
+            from flatland_ppl.evaluation.metrics import check_judgement
+
+            check_judgement(model.predict(stim), f"{path / name}", len(model.goal_labels))
+
+    return run
+
+
+def cue_base(work: Path) -> Path:
+    """Cue models trained on a few tiny stimuli (made only when cue folders are fuzzed)."""
+    from flatland_ppl.agents.generator import GeneratorConfig, generate
+    from flatland_ppl.evaluation.cues.train import train_cue_models
+    from flatland_ppl.physics.stimulus import load_stimulus, save_stimulus
+
+    train = work / "cue_train"
+    generate(train, n=6, seed=8, config=GeneratorConfig(duration=0.6, simulations=8, depth=2), workers=1,
+             progress=False)
+    save_stimulus(work / "cue_probe.npz", load_stimulus(train / "stim_00000.npz"))
+    train_cue_models(train, work / "base_cues", epochs=2, progress=False)
+    return work / "base_cues"
+
+
 def bases(work: Path) -> dict:
     """The unmutated inputs: a generated stimulus with ground truth, its stream, the paper's model file and a
     slice of the shipped (synthetic) human CSV."""
@@ -286,8 +333,12 @@ def bases(work: Path) -> dict:
     return {"stimulus": stimulus, "stream": stream, "model": model, "csv": csv}
 
 
+KIND_BASES = {"cues": cue_base}  # made on demand
+
+
 KINDS = {"stimulus": (stimulus_case, check_stimulus, ".npz"), "stream": (stream_case, check_stream, ".jsonl"),
-         "model": (model_case, check_model, ".py"), "csv": (csv_case, check_csv, ".csv")}
+         "model": (model_case, check_model, ".py"), "csv": (csv_case, check_csv, ".csv"),
+         "cues": (cues_case, check_cues, "")}
 
 
 def fuzz(counts: dict, *, seed: int, work: Path, progress: bool = True) -> dict:
@@ -298,6 +349,8 @@ def fuzz(counts: dict, *, seed: int, work: Path, progress: bool = True) -> dict:
     base = bases(work)
     out = {}
     for kind, n in counts.items():
+        if kind in KIND_BASES and kind not in base:
+            base[kind] = KIND_BASES[kind](work)
         make, check, suffix = KINDS[kind]
         rng = np.random.default_rng(np.random.SeedSequence([seed, list(KINDS).index(kind)]))
         tally = {"accepted": 0, "rejected": 0, "unnamed": 0, "uncaught": 0, "hang": 0}
@@ -308,6 +361,10 @@ def fuzz(counts: dict, *, seed: int, work: Path, progress: bool = True) -> dict:
             tally[outcome] += 1
             if outcome in ("unnamed", "uncaught", "hang"):
                 examples.setdefault(outcome, []).append(f"{path.name}: {message}")
+            elif path.is_dir():
+                import shutil
+
+                shutil.rmtree(path)
             else:
                 path.unlink()
         out[kind] = {"n": n, **tally, "examples": {k: v[:10] for k, v in examples.items()}}
@@ -320,8 +377,8 @@ def main(args):
     started = time.perf_counter()
     work = Path(args.work or tempfile.mkdtemp(prefix="flatland_fuzz_"))
     work.mkdir(parents=True, exist_ok=True)
-    result = fuzz({"stimulus": args.stimuli, "stream": args.streams, "model": args.models, "csv": args.csvs},
-                  seed=args.seed, work=work)
+    result = fuzz({"stimulus": args.stimuli, "stream": args.streams, "model": args.models, "csv": args.csvs,
+                   "cues": args.cues}, seed=args.seed, work=work)
     payload = {"command": "benchmarks/fuzz.py " + " ".join(sys.argv[1:]),
                "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
                "seed": args.seed, "limit_seconds": LIMIT, "kinds": result, "work": str(work),
@@ -337,6 +394,7 @@ if __name__ == "__main__":
     parser.add_argument("--streams", type=int, default=300)
     parser.add_argument("--models", type=int, default=300)
     parser.add_argument("--csvs", type=int, default=300)
+    parser.add_argument("--cues", type=int, default=300, help="mutated cue-model folders")
     parser.add_argument("--seed", type=int, default=15)
     parser.add_argument("--work", default=None, help="folder for the inputs (default: a new temporary folder)")
     sys.path.insert(0, str(HERE))

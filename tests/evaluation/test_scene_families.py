@@ -183,3 +183,43 @@ def test_bad_generator_options_are_one_line_errors(tmp_path):
                                str(tmp_path / "x"), *args], capture_output=True, text=True)
         assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr
         assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_corrupt_cue_folders_are_named(two_objects, tmp_path):
+    """Issue #15, found by benchmarks/fuzz.py: deep JSON, a non-integer LSTM stride and statistics of another
+    size gave a RecursionError, a TypeError and a broadcasting ValueError; now one line naming the folder."""
+    import shutil
+
+    from flatland_ppl.errors import CueModelError
+    from flatland_ppl.evaluation.cues.train import load_cue_models
+
+    cues = tmp_path / "cues"
+    train_cue_models(two_objects / "train", cues, epochs=1, progress=False)
+    stim = load_stimulus(two_objects / "test" / "stim_00000.npz")
+
+    def broken(name, edit):
+        folder = tmp_path / name
+        shutil.copytree(cues, folder)
+        edit(folder)
+        return folder
+
+    deep = broken("deep", lambda f: (f / "cue1" / "model.json").write_text("[" * 5000 + "]" * 5000))
+    with pytest.raises(CueModelError, match=r"deep/cue1/model.json: "):
+        load_cue_models(deep)
+
+    def stride(folder):
+        meta = json.loads((folder / "cue3" / "model.json").read_text())
+        meta["config"]["stride"] = 0.5
+        (folder / "cue3" / "model.json").write_text(json.dumps(meta))
+
+    with pytest.raises(CueModelError, match="stride must be an integer"):
+        load_cue_models(broken("stride", stride))
+
+    def chunks(folder):
+        meta = json.loads((folder / "cue1" / "model.json").read_text())
+        meta["n_chunks"] = 5
+        (folder / "cue1" / "model.json").write_text(json.dumps(meta))
+
+    model = load_cue_models(broken("chunks", chunks))["cue1"]
+    with pytest.raises(CueModelError, match=r"chunks/cue1: the goal head was fitted on \d+ statistics"):
+        model.predict(stim)

@@ -99,8 +99,8 @@ def read_meta(directory: str | Path, kind: str) -> dict:
         meta = json.loads(path.read_text())
     except FileNotFoundError:
         raise CueModelError(f"{directory}: no saved cue model (missing model.json)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CueModelError(f"{path}: corrupt cue model description ({exc})") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise CueModelError(f"{path}: corrupt cue model description ({first_line(exc)[:200]})") from None
     if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
         raise CueModelError(f"{path}: not a Flatland cue model (format is not {MODEL_FORMAT!r})")
     if meta.get("version") != MODEL_VERSION or meta.get("kind") != kind:

@@ -158,6 +158,11 @@ class LogisticCueModel:
         if self.heads is None:
             raise CueModelError("the cue model is not fitted")
         inputs = head_inputs(self.statistics(features))
+        for h in HEADS:
+            want, got = self.heads[h].mean.shape[0], inputs[h].shape[-1]
+            if want != got:
+                raise CueModelError(f"{getattr(self, 'source', 'cue model')}: the {h} head was fitted on {want} statistics ({self.n_chunks} chunks); these "
+                                    f"cues give {got} (a scene with another number of objects, or a corrupt model)")
         probs = {h: logistic_probs(self.heads[h], inputs[h]) for h in HEADS}
         n = len(features)
         goal = np.stack([probs["goal"][:n], probs["goal"][n:]], axis=1)
@@ -186,6 +191,7 @@ class LogisticCueModel:
             goal_labels = tuple(str(x) for x in meta.get("goal_labels", GENERIC_LABELS))  # 12 before 0.3
             model = cls(n_chunks=int(meta["n_chunks"]), alpha=float(meta["alpha"]), heads=heads,
                         goal_labels=goal_labels)
+            model.source = Path(directory)  # named in its errors
             for h, n in head_sizes(goal_labels).items():
                 head = heads[h]
                 d = head.mean.shape[0]

@@ -56,6 +56,14 @@ class LSTMConfig:
     weight_decay: float = 1e-4
 
     def __post_init__(self):
+        for name in ("hidden_size", "stride", "epochs", "batch_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise CueModelError(f"LSTM setting {name} must be an integer, got {value!r}")
+        for name in ("learning_rate", "weight_decay"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise CueModelError(f"LSTM setting {name} must be a number, got {value!r}")
         for name in ("hidden_size", "stride", "epochs", "batch_size", "learning_rate"):
             if not getattr(self, name) > 0:
                 raise CueModelError(f"LSTM setting {name} must be positive, got {getattr(self, name)!r}")
@@ -218,7 +226,12 @@ class LSTMCueModel:
     def judge_features(self, features: Sequence[np.ndarray]) -> list[Judgement]:
         if self.net is None:
             raise CueModelError("the cue model is not fitted")
-        x, mask = _pad([(s - self.mean) / self.scale for s in self._sequences(features)])
+        sequences = self._sequences(features)
+        if any(seq.shape[-1] != self.mean.shape[0] for seq in sequences):
+            raise CueModelError(f"{getattr(self, 'source', 'cue model')}: fitted on {self.mean.shape[0]} cues per "
+                                f"frame; these stimuli give {sequences[0].shape[-1]} (a scene with another number "
+                                "of objects, or a corrupt model)")
+        x, mask = _pad([(s - self.mean) / self.scale for s in sequences])
         return judgements(*_probabilities(self.net, x, mask))
 
     def predict(self, stim: Stimulus) -> Judgement:
@@ -250,7 +263,9 @@ class LSTMCueModel:
             net = eqx.tree_deserialise_leaves(directory / "weights.eqx", skeleton)
         except (OSError, EOFError, KeyError, TypeError, ValueError, RuntimeError, zipfile.BadZipFile) as exc:
             raise CueModelError(f"{directory}: corrupt cue model ({first_line(exc)})") from None
-        return cls(config, net=net, mean=mean, scale=scale, goal_labels=goal_labels)
+        model = cls(config, net=net, mean=mean, scale=scale, goal_labels=goal_labels)
+        model.source = directory  # named in its errors
+        return model
 
 
 __all__ = ["CueLSTM", "LSTMConfig", "LSTMCueModel", "pool_frames", "train_network"]

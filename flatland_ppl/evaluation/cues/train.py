@@ -108,13 +108,22 @@ def load_cue_models(directory: str | Path) -> dict:
         summary = json.loads(index.read_text())
     except FileNotFoundError:
         raise CueModelError(f"{directory}: not a cue-model folder (no cues.json; run 'flatland train-cues')") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CueModelError(f"{index}: corrupt cue-model index ({first_line(exc)})") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise CueModelError(f"{index}: corrupt cue-model index ({first_line(exc)[:200]})") from None
     if not isinstance(summary, dict) or summary.get("format") != INDEX_FORMAT:
         raise CueModelError(f"{index}: not a cue-model index (format is not {INDEX_FORMAT!r})")
     if summary.get("version") != INDEX_VERSION:
         raise CueModelError(f"{index}: unsupported version {summary.get('version')!r}; expected {INDEX_VERSION}")
-    return {name: cls.load(directory / name) for name, cls in CUE_MODELS.items()}
+    models = {}
+    for name, cls in CUE_MODELS.items():
+        try:
+            models[name] = cls.load(directory / name)
+        except CueModelError:
+            raise
+        except Exception as exc:  # noqa: BLE001 (a corrupt folder can make a loader raise anything: name it)
+            raise CueModelError(f"{directory / name}: corrupt cue model ({type(exc).__name__}: "
+                                f"{first_line(exc)[:200]})") from None
+    return models
 
 
 def accuracy_table(summary: dict) -> str:
