@@ -105,6 +105,8 @@ _UNEXPECTED = (OverflowError, RecursionError, MemoryError, ValueError, TypeError
 
 def _json_depth_ok(text: str, limit: int = MAX_JSON_DEPTH) -> bool:
     """Whether no JSON container in ``text`` nests deeper than ``limit`` (brackets outside strings)."""
+    if text.count("[") + text.count("{") <= limit:  # cannot nest deeper: no scan (every frame of a stream)
+        return True
     depth, in_string, escaped = 0, False, False
     for ch in text:
         if in_string:
@@ -391,14 +393,13 @@ def _check_motion(where: str, stim: Stimulus) -> None:
                 _fail(where, f"positions: frame {f}: entities {names[a]!r} and {names[b]!r} overlap (centres "
                              f"{d[f]:.3g} apart, radii {radii[a]:.3g} and {radii[b]:.3g})")
     for k, agent in enumerate(scene.agent_indices):
-        held = frames.attached[:, k]
-        for f in np.flatnonzero(held >= 0):
-            e = int(held[f])
-            gap = float(np.linalg.norm(pos[f, agent] - pos[f, e]) - radii[agent] - radii[e])
-            if gap > MAX_HOLD_GAP:
-                _fail(where, f"attached: frame {int(f)}: {names[agent]!r} holds {names[e]!r} {gap:.3g} room units "
-                             f"away (at most {MAX_HOLD_GAP:g})")
-                break
+        frames_held = np.flatnonzero(frames.attached[:, k] >= 0)
+        held = frames.attached[frames_held, k]
+        gaps = np.linalg.norm(pos[frames_held, agent] - pos[frames_held, held], axis=-1) - radii[agent] - radii[held]
+        if gaps.size and gaps.max() > MAX_HOLD_GAP:
+            i = int(np.argmax(gaps > MAX_HOLD_GAP))
+            _fail(where, f"attached: frame {int(frames_held[i])}: {names[agent]!r} holds {names[int(held[i])]!r} "
+                         f"{gaps[i]:.3g} room units away (at most {MAX_HOLD_GAP:g})")
 
 
 def validate_stimulus(stim: Stimulus, *, where: str = "stimulus") -> Stimulus:

@@ -28,7 +28,8 @@ import numpy as np
 from flatland_ppl.errors import StreamError
 
 from .params import PhysicsParams
-from .scene import SceneSpec, scene_from_dict, scene_to_dict
+from .scene import SceneError, SceneSpec, check_position, scene_from_dict, scene_to_dict
+from .stimulus import POSITION_TOLERANCE, _json_depth_ok
 from .world import Frames, WorldState, frozen_state
 
 FORMAT = "flatland-stream/1"
@@ -136,8 +137,6 @@ def read_stream(path: str | os.PathLike, *, follow: bool = True, poll: float = 0
         params = PhysicsParams.from_dict(header["physics"])
     except (KeyError, TypeError, ValueError, OverflowError, AttributeError) as err:
         raise StreamError(f"{path}:1: bad header: {err}") from None
-    from .scene import SceneError, check_position
-    from .stimulus import POSITION_TOLERANCE
     n, m = len(scene.entities), len(scene.agent_indices)
     shapes = {"positions": (n, 2), "velocities": (n, 2), "angles": (n,), "angular_velocities": (n,),
               "attached": (m,)}
@@ -189,8 +188,6 @@ def read_stream(path: str | os.PathLike, *, follow: bool = True, poll: float = 0
 
 
 def _parse(path: Path, number: int, line: str) -> dict:
-    from .stimulus import _json_depth_ok
-
     if not _json_depth_ok(line):
         raise StreamError(f"{path}:{number}: JSON nested too deeply")
     try:

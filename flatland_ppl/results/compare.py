@@ -19,8 +19,9 @@ import numpy as np
 from flatland_ppl.errors import FlatlandError
 
 
-def _name(folder: Path, summary: dict, taken: set) -> str:
-    base = Path(str(summary.get("model_file") or folder.name)).stem or folder.name
+def _name(folder: Path, model_file, taken: set) -> str:
+    """The run's model file name (its folder's if unknown), made unique among ``taken``."""
+    base = Path(str(model_file or folder.name)).stem or folder.name
     name, k = base, 2
     while name in taken:
         name, k = f"{base}_{k}", k + 1
@@ -73,7 +74,7 @@ def compare_runs(folders) -> dict:
     for folder, r in zip(folders, results):
         attrs = r.tree["posterior"].attrs
         method = r.summary.get("method") or attrs.get("method") or "enumeration"
-        runs.append({"name": _name(folder, {"model_file": attrs.get("model_file")}, taken), "folder": str(folder),
+        runs.append({"name": _name(folder, attrs.get("model_file"), taken), "folder": str(folder),
                      "model_file": attrs.get("model_file"), "method": method,
                      "exact": method in ("enum", "enumeration"), "log_evidence": float(r.summary["log_evidence"]),
                      "kernel": str(attrs.get("observer_kernel", ""))})
