@@ -1,8 +1,9 @@
-"""Fuzzing the loaders (issue #15): seeded mutations of stimulus files, streams, model files and human CSVs.
+"""Fuzzing the loaders (issue #15): seeded mutations of stimulus files, streams, model files, human CSVs, cue-model
+folders and trajectory files to import.
 
 Each case is one mutated input given to the loader a user's command calls (``load_stimulus``, ``read_stream``
 read to the end, ``load_model_file`` then tracing ``model()`` as ``flatland infer`` does before planning,
-``load_human_csv``, ``load_cue_models`` then judging a stimulus), under a 20 s limit. Outcomes: ``accepted`` (and then the documented invariants are
+``load_human_csv``, ``load_cue_models`` then judging a stimulus, ``load_trajectories``), under a 20 s limit. Outcomes: ``accepted`` (and then the documented invariants are
 re-checked: the stimulus validates again, every stream frame is inside the room, the model file's prior is
 a distribution), ``rejected`` (a ``FlatlandError`` on one line naming the file), ``unnamed`` (a
 ``FlatlandError`` whose message does not name the file), ``uncaught`` (any other exception: a traceback for
@@ -11,7 +12,7 @@ replaced by extreme or wrong-typed ones (10**400, 1e308, -1, 0, true, "", nestin
 deleted or added; array entries made non-finite, huge, of another dtype or shape; model-file numbers and
 statements replaced (10**400, NaN, raise, sys.exit, an endless loop); CSV cells and lines.
 
-    .venv/bin/python benchmarks/fuzz.py --stimuli 2000 --streams 300 --models 300 --csvs 300 --cues 300
+    .venv/bin/python benchmarks/fuzz.py --stimuli 2000 --streams 300 --models 300 --csvs 300 --cues 300 --imports 300
 """
 
 from __future__ import annotations
@@ -180,7 +181,7 @@ def stream_case(base: Path, out: Path, rng: np.random.Generator) -> Path:
 
 
 MODEL_EDITS = ["10**400", "float('nan')", "-1", "0", "()", "'text'", "1e308"]
-MODEL_STATEMENTS = ["raise RuntimeError('boom')", "import sys; sys.exit(0)", "while True: pass",
+MODEL_STATEMENTS = ["raise RuntimeError('boom')", "import sys; sys.exit(0)", "import os; os._exit(0)", "while True: pass",
                     "numpyro.factor('x', jnp.nan)", "1 / 0", "x = undefined_name", "return None"]
 
 
@@ -244,6 +245,18 @@ def cues_case(base: Path, out: Path, rng: np.random.Generator) -> Path:
     return out
 
 
+def import_case(base: Path, out: Path, rng: np.random.Generator) -> Path:
+    """A ``flatland-trajectories`` JSON file (what ``flatland import`` reads) with a mutated value or bytes."""
+    if rng.random() < 0.25:
+        out.write_bytes(mutate_bytes(base.read_bytes(), rng))
+        return out
+    data = json.loads(base.read_text())
+    for _ in range(int(rng.integers(1, 3))):
+        data = mutate_json(data, rng)
+    out.write_text(_dumps(data))
+    return out
+
+
 # -- the loaders under test ----------------------------------------------------------------------------------
 
 def check_stimulus(path: Path):
@@ -276,6 +289,16 @@ def check_model(path: Path):
         grid = prior_grid(prepare(default_scene(), load_model_file(path)))
         total = float(np.logaddexp.reduce(np.asarray(grid).ravel()))
         assert abs(total) < 1e-6, f"the prior sums to exp({total})"  # an accepted prior is a distribution
+
+    return run
+
+
+def check_import(path: Path):
+    from flatland_ppl.physics.stimulus import validate_stimulus
+    from flatland_ppl.physics.trajectories import load_trajectories
+
+    def run():
+        validate_stimulus(load_trajectories(path), where=str(path))  # accepted recordings make valid stimuli
 
     return run
 
@@ -321,16 +344,19 @@ def bases(work: Path) -> dict:
     from flatland_ppl.agents.generator import GeneratorConfig, generate_one
     from flatland_ppl.physics.stimulus import save_stimulus
     from flatland_ppl.physics.stream import write_stream
+    from flatland_ppl.physics.trajectories import stimulus_to_trajectories
 
     stim = generate_one(0, 7, GeneratorConfig(duration=0.6, simulations=8, depth=2))
     stimulus = save_stimulus(work / "base.npz", stim)
     stream = write_stream(work / "base.jsonl", stim)
+    recording = work / "base_import.json"
+    recording.write_text(json.dumps(stimulus_to_trajectories(stim)))
     model = work / "base_model.py"
     model.write_text((ROOT / "models" / "gspi.py").read_text())
     csv_lines = (ROOT / "examples" / "data" / "synthetic_humans.csv").read_text(encoding="utf-8").splitlines(True)
     csv = work / "base.csv"
     csv.write_text("".join(csv_lines[:60]), encoding="utf-8")
-    return {"stimulus": stimulus, "stream": stream, "model": model, "csv": csv}
+    return {"stimulus": stimulus, "stream": stream, "model": model, "csv": csv, "import": recording}
 
 
 KIND_BASES = {"cues": cue_base}  # made on demand
@@ -338,7 +364,7 @@ KIND_BASES = {"cues": cue_base}  # made on demand
 
 KINDS = {"stimulus": (stimulus_case, check_stimulus, ".npz"), "stream": (stream_case, check_stream, ".jsonl"),
          "model": (model_case, check_model, ".py"), "csv": (csv_case, check_csv, ".csv"),
-         "cues": (cues_case, check_cues, "")}
+         "cues": (cues_case, check_cues, ""), "import": (import_case, check_import, ".json")}
 
 
 def fuzz(counts: dict, *, seed: int, work: Path, progress: bool = True) -> dict:
@@ -378,7 +404,7 @@ def main(args):
     work = Path(args.work or tempfile.mkdtemp(prefix="flatland_fuzz_"))
     work.mkdir(parents=True, exist_ok=True)
     result = fuzz({"stimulus": args.stimuli, "stream": args.streams, "model": args.models, "csv": args.csvs,
-                   "cues": args.cues}, seed=args.seed, work=work)
+                   "cues": args.cues, "import": args.imports}, seed=args.seed, work=work)
     payload = {"command": "benchmarks/fuzz.py " + " ".join(sys.argv[1:]),
                "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
                "seed": args.seed, "limit_seconds": LIMIT, "kinds": result, "work": str(work),
@@ -395,6 +421,7 @@ if __name__ == "__main__":
     parser.add_argument("--models", type=int, default=300)
     parser.add_argument("--csvs", type=int, default=300)
     parser.add_argument("--cues", type=int, default=300, help="mutated cue-model folders")
+    parser.add_argument("--imports", type=int, default=300, help="mutated trajectory files (flatland import)")
     parser.add_argument("--seed", type=int, default=15)
     parser.add_argument("--work", default=None, help="folder for the inputs (default: a new temporary folder)")
     sys.path.insert(0, str(HERE))

@@ -345,6 +345,26 @@ def section_fuzz(r):
     return rows + [""]
 
 
+def section_defects(r):
+    if not r:
+        return []
+    rows = ["### Each defect of the issue, before and after the fixes", "",
+            f"`{r['command']}` on {r['machine']} ({r['seconds']:.0f} s): every case is run in a subprocess by the "
+            f"code of commit {r['before']} (before the fixes) and of {r['after']}; the same cases are "
+            "`tests/test_defects.py`. **" + f"{r['failed_before']} of {r['n']}** cases fail before the fixes and "
+            f"**{r['refused_after']} of {r['n']}** are refused after (one line naming the input, exit status 2).",
+            "", "| defect | case | before | after |", "|---|---|---|---|"]
+    for c in r["cases"]:
+        rows.append(f"| {c['defect']} | {c['case']} | {c['before'][:90].replace('|', '/')} | {c['after']} |")
+    same = sorted({c["defect"] for c in r["cases"] if c["before"] == "refused"})
+    if same:
+        rows += ["", "Cases refused already before the fixes (the issue's reproduction differed, or an earlier "
+                 f"change had met it): defects {', '.join(map(str, same))}; each of defects "
+                 f"{', '.join(map(str, sorted({c['defect'] for c in r['cases'] if c['before'] != 'refused'})))} "
+                 "has at least one case that failed before."]
+    return rows + [""]
+
+
 def section_kill_resume(r):
     if not r:
         return []
@@ -376,6 +396,7 @@ def main():
     lines += section_calibration(load("calibration_robust.json"))
     lines += section_scene_families(load("scene_families.json"))
     lines += section_fuzz(load("fuzz.json"))
+    lines += section_defects(load("defects.json"))
     lines += section_kill_resume(load("kill_resume.json"))
     (HERE / "RESULTS.md").write_text("\n".join(lines))
     print(f"wrote {HERE / 'RESULTS.md'}")

@@ -21,7 +21,9 @@ COMMANDS = [
     ["bench_grid.py", "--repeat", "3"],
     ["calibration.py", "--n", "100", "--model", "models/gspi_robust.py", "--issue", "issue #12",
      "--results-dir", "benchmarks/work/calibration_robust", "--figure", "docs/results/calibration_robust_ecdf_pit.png"],
-    ["fuzz.py", "--stimuli", "2000", "--streams", "300", "--models", "300", "--csvs", "300", "--cues", "300"],
+    ["fuzz.py", "--stimuli", "2000", "--streams", "300", "--models", "300", "--csvs", "300", "--cues", "300",
+     "--imports", "300"],
+    ["defects.py"],
     ["kill_resume.py", "--kills", "3"],
     ["scene_families.py", "--objects", "1", "2", "--n-train", "60", "--n-test", "20", "--chases", "20"],
 ]

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 LANDMARK_ORDER = ("red", "green", "blue", "yellow")
+GOAL_KINDS = ("on", "touch", "avoid")  # what a goal states (a stimulus's ground-truth goal "type"): see agents.goals
 RELATIONS = ("neutral", "friendly", "adversarial")
 COMPARISONS = ("stronger", "same", "weaker")
 GENERIC_LABELS = tuple(f"self → {c}" for c in LANDMARK_ORDER) + tuple(
@@ -49,5 +50,5 @@ def comparison_index(f0: float, f1: float) -> int:
     return 0 if f0 > f1 else 1 if f0 == f1 else 2
 
 
-__all__ = ["COMPARISONS", "GENERIC_LABELS", "LANDMARK_ORDER", "RELATIONS", "TIE_TOLERANCE", "choice_credit",
+__all__ = ["COMPARISONS", "GENERIC_LABELS", "GOAL_KINDS", "LANDMARK_ORDER", "RELATIONS", "TIE_TOLERANCE", "choice_credit",
            "comparison_index", "pair_relationship", "top_choices"]

@@ -14,6 +14,8 @@ import numpy as np
 
 from flatland_ppl.errors import SceneError
 
+from .validation import MAX_ENTITIES
+
 ENTITY_KINDS = ("agent", "object")
 
 
@@ -132,17 +134,18 @@ def check_position(scene: SceneSpec, index: int, position, *, where: str, tolera
     if not (math.isfinite(x) and math.isfinite(y)):
         raise SceneError(f"{where}: entity {ent.name!r} has a non-finite position ({x}, {y})")
     r = ent.radius
-    if not (r - tolerance <= x <= scene.width - r + tolerance and r - tolerance <= y <= scene.height - r + tolerance):
-        raise SceneError(
-            f"{where}: entity {ent.name!r} at ({x:.3f}, {y:.3f}) is outside the {scene.width:g}x{scene.height:g} room"
-        )
+    reach = max(r - x, x - (scene.width - r), r - y, y - (scene.height - r))
+    if reach > tolerance:
+        raise SceneError(f"{where}: entity {ent.name!r} at ({x:.3f}, {y:.3f}) is outside the "
+                         f"{scene.width:g}x{scene.height:g} room by {reach:.3f} (allowed {tolerance:g})")
     for k, wall in enumerate(scene.walls):
-        d = segment_distance((x, y), wall.start, wall.end)
-        if d < r + scene.wall_radius - 0.05 - tolerance:
-            raise SceneError(f"{where}: entity {ent.name!r} at ({x:.3f}, {y:.3f}) is inside wall {k}")
+        depth = r + scene.wall_radius - 0.05 - segment_distance((x, y), wall.start, wall.end)
+        if depth > tolerance:
+            raise SceneError(f"{where}: entity {ent.name!r} at ({x:.3f}, {y:.3f}) is inside wall {k} by "
+                             f"{depth:.3f} (allowed {tolerance:g})")
 
 
-MAX_SCENE_ENTITIES = 64  # the overlap check is quadratic; 64 is far more than any Flatland scene has
+MAX_SCENE_ENTITIES = MAX_ENTITIES  # the overlap check is quadratic; 64 is far more than any Flatland scene has
 
 
 def _is_colour(value) -> bool:

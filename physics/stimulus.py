@@ -34,7 +34,7 @@ multiple of ``frames_per_decision`` and D = F / frames_per_decision. Agents are 
 - ``n_frames``, ``n_entities``, ``n_agents``: F, n and m (redundant, checked against arrays and scene).
 - ``has_actions``: whether the ``actions`` entry is present.
 - ``ground_truth``: null, or an object with required keys ``strengths`` (m positive numbers), ``goals``
-  (m goal objects: ``{"type": str}`` plus optional ``"entity"``/``"target"`` naming scene entities and
+  (m goal objects: ``{"type": "on" | "touch" | "avoid"}`` plus optional ``"entity"``/``"target"`` naming scene entities and
   ``"landmark"`` naming a scene landmark), ``alpha`` (m x m numbers), ``seed`` (integer or null), and
   optional ``relationship`` (string), ``generator`` and ``outcomes`` (free-form objects).
 - ``metadata``: a free-form object, e.g. ``{"name": ..., "created_by": ...}``.
@@ -69,19 +69,31 @@ from pathlib import Path
 import numpy as np
 
 from flatland_ppl.errors import SettingsError, StimulusError
+from flatland_ppl.vocabulary import GOAL_KINDS
 
 from .actions import N_ACTIONS
 from .files import atomic_open
 from .params import PhysicsParams
-from .scene import SceneError, SceneSpec, check_position, scene_from_dict, scene_to_dict
-from .world import NO_ATTACHMENT, Frames, WorldState, reset
+from .scene import SceneError, SceneSpec, scene_from_dict, scene_to_dict
+from .validation import (
+    MAX_ARRAY_BYTES,
+    MAX_ENTITIES,
+    MAX_FRAMES,
+    MAX_HOLD_GAP,
+    MAX_JSON_DEPTH,
+    MAX_JUMP,
+    MAX_META_BYTES,
+    MAX_SPEED,
+    POSITION_TOLERANCE,
+    check_motion,
+    is_number,
+    parse_json,
+)
+from .world import Frames, WorldState, reset
 
 FORMAT_NAME = "flatland-stimulus"
 FORMAT_VERSION = 1
 SUPPORTED_VERSIONS = (1,)
-
-#: How far (room units) an entity may poke out of the room or into a wall: contacts allow slight penetration.
-POSITION_TOLERANCE = 0.15
 
 META_FIELDS = ("format", "version", "scene", "physics", "fps", "n_frames", "n_entities", "n_agents",
                "has_actions", "ground_truth", "metadata")
@@ -93,38 +105,8 @@ GROUND_TRUTH_OPTIONAL = ("relationship", "generator", "outcomes")
 GOAL_KEYS = ("type", "entity", "target", "landmark")
 
 _READ_ERRORS = (zipfile.BadZipFile, EOFError, OSError, ValueError, zlib.error, KeyError)
-# Limits checked before any array is allocated (documented in the module docstring).
-MAX_ENTITIES = 64
-MAX_FRAMES = 216_000  # two hours at 30 fps
-MAX_META_BYTES = 16_000_000
-MAX_JSON_DEPTH = 64
-MAX_ARRAY_BYTES = MAX_FRAMES * MAX_ENTITIES * 2 * 8  # positions of the largest stimulus
 _UNEXPECTED = (OverflowError, RecursionError, MemoryError, ValueError, TypeError, KeyError, IndexError,
                AttributeError, UnicodeError, zlib.error, zipfile.BadZipFile, EOFError)
-
-
-def _json_depth_ok(text: str, limit: int = MAX_JSON_DEPTH) -> bool:
-    """Whether no JSON container in ``text`` nests deeper than ``limit`` (brackets outside strings)."""
-    if text.count("[") + text.count("{") <= limit:  # cannot nest deeper: no scan (every frame of a stream)
-        return True
-    depth, in_string, escaped = 0, False, False
-    for ch in text:
-        if in_string:
-            if escaped:
-                escaped = False
-            elif ch == "\\":
-                escaped = True
-            elif ch == '"':
-                in_string = False
-        elif ch == '"':
-            in_string = True
-        elif ch in "[{":
-            depth += 1
-            if depth > limit:
-                return False
-        elif ch in "]}":
-            depth -= 1
-    return True
 
 
 def _array_header(where: str, archive, name: str) -> tuple[tuple, np.dtype]:
@@ -240,23 +222,12 @@ def _json_lossless(where: str, name: str, value) -> None:
                      f"and string keys)")
 
 
-def _is_number(value) -> bool:
-    """A JSON number a float can hold (an integer of 400 digits is not)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return False
-    try:
-        float(value)
-    except OverflowError:
-        return False
-    return True
-
-
 def _check_number_list(where: str, name: str, value, length: int, *, positive: bool = False) -> None:
     if not isinstance(value, list) or len(value) != length:
         got = f"a list of {len(value)}" if isinstance(value, list) else type(value).__name__
         _fail(where, f"{name}: expected a list of {length} numbers (one per agent), got {got}")
     for k, v in enumerate(value):
-        if not _is_number(v) or not math.isfinite(v):
+        if not is_number(v) or not math.isfinite(v):
             _fail(where, f"{name}[{k}]: expected a finite number, got {v!r}")
         if positive and not v > 0:
             _fail(where, f"{name}[{k}]: expected a positive number, got {v!r}")
@@ -274,6 +245,8 @@ def _check_goal(where: str, k: int, goal, scene: SceneSpec) -> None:
     for key in GOAL_KEYS:
         if key in goal and (not isinstance(goal[key], str) or not goal[key]):
             _fail(where, f"{name}.{key}: expected a non-empty string, got {goal[key]!r}")
+    if goal["type"] not in GOAL_KINDS:
+        _fail(where, f"{name}.type: unknown goal type {goal['type']!r}; a goal is one of {', '.join(GOAL_KINDS)}")
     label = f"{name} (type {goal['type']!r})"
     for key in ("entity", "target"):
         if key in goal and goal[key] not in scene.entity_names:
@@ -322,84 +295,11 @@ def validate_ground_truth(ground_truth, scene: SceneSpec, *, where: str = "stimu
     _json_lossless(where, "ground_truth", ground_truth)
 
 
-def _segment_distances(points: np.ndarray, start, end) -> np.ndarray:
-    """Vectorised :func:`segment_distance` over the leading axes of ``points`` (..., 2)."""
-    a, b = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
-    ab = b - a
-    denom = float(ab @ ab)
-    t = np.zeros(points.shape[:-1]) if denom == 0 else np.clip((points - a) @ ab / denom, 0.0, 1.0)
-    return np.linalg.norm(points - (a + t[..., None] * ab), axis=-1)
-
-
-def _check_positions(where: str, scene: SceneSpec, positions: np.ndarray) -> None:
-    """Every entity in every frame inside the room and clear of walls (within POSITION_TOLERANCE).
-
-    A vectorised pre-filter (slightly looser) picks candidates; :func:`check_position` has the final word.
-    """
-    tol = POSITION_TOLERANCE
-    loose = tol + 1e-9
-    radii = np.array([e.radius for e in scene.entities])
-    x, y = positions[..., 0], positions[..., 1]
-    suspect = ((x < radii - loose) | (x > scene.width - radii + loose)
-               | (y < radii - loose) | (y > scene.height - radii + loose))
-    for wall in scene.walls:
-        dist = _segment_distances(positions, wall.start, wall.end)
-        suspect |= dist < radii + scene.wall_radius - 0.05 - tol + 1e-9
-    for frame, i in np.argwhere(suspect):
-        try:
-            check_position(scene, int(i), positions[frame, i], where=f"positions: frame {frame}", tolerance=tol)
-        except SceneError as exc:
-            raise StimulusError(f"{where}: {exc}") from None
-
-
 def _check_finite(where: str, name: str, arr: np.ndarray, scene: SceneSpec) -> None:
     bad = ~np.isfinite(arr)
     if bad.any():
-        frame, i = (int(v) for v in np.argwhere(bad)[0][:2])
-        value = arr[tuple(np.argwhere(bad)[0])]
-        _fail(where, f"{name}: non-finite value {value} in frame {frame} (entity {scene.entities[i].name!r})")
-
-
-MAX_SPEED = 1000.0  # room units per second (a push of 45 moves a ball about 10 per second)
-MAX_JUMP = 3.0  # room units an entity may move between two frames (90 per second at 30 fps)
-MAX_HOLD_GAP = 0.6  # surface gap between an agent and what it holds (the grab reach is 0.3)
-MIN_CENTRE_FRACTION = 0.5  # two entities' centres at least this fraction of their radii's sum apart
-
-
-def _check_motion(where: str, stim: Stimulus) -> None:
-    """Physical invariants of recorded motion: speeds, jumps between frames, overlaps, holding distance."""
-    scene, frames = stim.scene, stim.frames
-    pos, vel = frames.positions, frames.velocities
-    names = [e.name for e in scene.entities]
-    speed = np.linalg.norm(vel, axis=-1)
-    if speed.size and speed.max() > MAX_SPEED:
-        f, e = (int(v) for v in np.unravel_index(int(np.argmax(speed)), speed.shape))
-        _fail(where, f"velocities: frame {f}: entity {names[e]!r} moves at {speed[f, e]:.3g} room units per "
-                     f"second, above {MAX_SPEED:g}")
-    start = np.array([e.position for e in scene.entities], dtype=float)[None]
-    jump = np.linalg.norm(np.diff(np.concatenate([start, pos]), axis=0), axis=-1)
-    if jump.size and jump.max() > MAX_JUMP:
-        f, e = (int(v) for v in np.unravel_index(int(np.argmax(jump)), jump.shape))
-        _fail(where, f"positions: frame {f}: entity {names[e]!r} jumps {jump[f, e]:.3g} room units in one frame "
-                     f"(at most {MAX_JUMP:g})")
-    radii = np.array([e.radius for e in scene.entities])
-    n = len(names)
-    for a in range(n):
-        for b in range(a + 1, n):
-            d = np.linalg.norm(pos[:, a] - pos[:, b], axis=-1)
-            bad = d < MIN_CENTRE_FRACTION * (radii[a] + radii[b])
-            if bad.any():
-                f = int(np.argmax(bad))
-                _fail(where, f"positions: frame {f}: entities {names[a]!r} and {names[b]!r} overlap (centres "
-                             f"{d[f]:.3g} apart, radii {radii[a]:.3g} and {radii[b]:.3g})")
-    for k, agent in enumerate(scene.agent_indices):
-        frames_held = np.flatnonzero(frames.attached[:, k] >= 0)
-        held = frames.attached[frames_held, k]
-        gaps = np.linalg.norm(pos[frames_held, agent] - pos[frames_held, held], axis=-1) - radii[agent] - radii[held]
-        if gaps.size and gaps.max() > MAX_HOLD_GAP:
-            i = int(np.argmax(gaps > MAX_HOLD_GAP))
-            _fail(where, f"attached: frame {int(frames_held[i])}: {names[agent]!r} holds {names[int(held[i])]!r} "
-                         f"{gaps[i]:.3g} room units away (at most {MAX_HOLD_GAP:g})")
+        frame, i = (int(v) for v in np.argwhere(bad)[0])
+        _fail(where, f"{name}: frame {frame}: entity {scene.entities[i].name!r} has a non-finite value {arr[frame, i]}")
 
 
 def validate_stimulus(stim: Stimulus, *, where: str = "stimulus") -> Stimulus:
@@ -444,23 +344,9 @@ def validate_stimulus(stim: Stimulus, *, where: str = "stimulus") -> Stimulus:
     for name in FRAME_ENTRIES:
         dtype = np.int64 if name == "attached" else np.float64
         _check_array(where, name, getattr(frames, name), dtype, shapes[name])
-    for name in _FLOAT_ENTRIES:
+    check_motion(where, scene, pos, frames.velocities, frames.attached, StimulusError)
+    for name in ("angles", "angular_velocities"):
         _check_finite(where, name, getattr(frames, name), scene)
-    _check_positions(where, scene, pos)
-
-    att = frames.attached
-    if m:
-        bad = (att < NO_ATTACHMENT) | (att >= n)
-        if bad.any():
-            frame, k = (int(v) for v in np.argwhere(bad)[0])
-            _fail(where, f"attached: frame {frame}: agent {scene.entities[scene.agent_indices[k]].name!r} holds "
-                         f"entity index {int(att[frame, k])}, outside -1..{n - 1}")
-        selfs = att == np.array(scene.agent_indices)[None, :]
-        if selfs.any():
-            frame, k = (int(v) for v in np.argwhere(selfs)[0])
-            _fail(where, f"attached: frame {frame}: agent {scene.entities[scene.agent_indices[k]].name!r} "
-                         f"is attached to itself")
-    _check_motion(where, stim)
 
     if stim.actions is not None:
         acts = stim.actions
@@ -521,15 +407,7 @@ def save_stimulus(path: str | os.PathLike, stim: Stimulus) -> Path:
 def _parse_meta(where: str, raw) -> dict:
     if raw.shape != () or raw.dtype.kind != "U":
         _fail(where, f"meta: expected a 0-d unicode string holding JSON, got dtype {raw.dtype} shape {raw.shape}")
-    text = str(raw[()])
-    if not _json_depth_ok(text):
-        _fail(where, f"meta: JSON nested deeper than {MAX_JSON_DEPTH} levels")
-    try:
-        meta = json.loads(text)
-    except json.JSONDecodeError as exc:
-        _fail(where, f"meta: not valid JSON ({exc})")
-    except (ValueError, RecursionError) as exc:  # e.g. an integer of more than 4,300 digits
-        _fail(where, f"meta: cannot be read ({exc})")
+    meta = parse_json(str(raw[()]), where, StimulusError, "meta")
     if not isinstance(meta, dict):
         _fail(where, f"meta: expected a JSON object, got {type(meta).__name__}")
     if meta.get("format") != FORMAT_NAME:
@@ -553,7 +431,7 @@ def _parse_meta(where: str, raw) -> dict:
     for key, cap in (("n_frames", MAX_FRAMES), ("n_entities", MAX_ENTITIES), ("n_agents", MAX_ENTITIES)):
         if not 0 <= meta[key] <= cap:
             _fail(where, f"{key}: {meta[key]} is outside 0..{cap} (the loader's limit)")
-    if not _is_number(meta["fps"]) or not math.isfinite(meta["fps"]):
+    if not is_number(meta["fps"]) or not math.isfinite(meta["fps"]):
         _fail(where, f"fps: expected a finite number, got {meta['fps']!r}"[:200])
     if not isinstance(meta["has_actions"], bool):
         _fail(where, f"has_actions: expected true or false, got {meta['has_actions']!r}")
@@ -566,7 +444,7 @@ def _parse_params(where: str, data) -> PhysicsParams:
     if not isinstance(data, dict):
         _fail(where, f"physics: expected an object, got {type(data).__name__}")
     for key, value in data.items():
-        if not _is_number(value):
+        if not is_number(value):
             _fail(where, f"physics.{key}: expected a number, got {value!r}")
     try:
         return PhysicsParams.from_dict(data)

@@ -9,9 +9,9 @@ Format ``flatland-stream/1`` (one JSON object per line, floats written losslessl
 
 A follower only consumes complete lines (ending in a newline), so it never sees a half-written frame.
 
-Every frame is checked as a stimulus file's frames are: positions inside the room and clear of walls (within
-the loader's ``POSITION_TOLERANCE``), speeds below ``MAX_SPEED``, attachments integers naming another
-entity (or -1); a line longer than ``MAX_LINE`` characters or nested deeper than the loader's JSON limit is
+Every frame is checked as a stimulus file's frames are, by the same code (:mod:`physics.validation`):
+positions inside the room and clear of walls, speeds, jumps from the frame before, overlaps, what an agent
+holds and how far away; a line longer than ``MAX_LINE`` characters or nested deeper than the JSON limit is
 refused. Every error names the file, the line and the reason.
 """
 
@@ -28,14 +28,13 @@ import numpy as np
 from flatland_ppl.errors import StreamError
 
 from .params import PhysicsParams
-from .scene import SceneError, SceneSpec, check_position, scene_from_dict, scene_to_dict
-from .stimulus import POSITION_TOLERANCE, _json_depth_ok
+from .scene import SceneSpec, scene_from_dict, scene_to_dict
+from .validation import MAX_SPEED, check_motion, parse_json
 from .world import Frames, WorldState, frozen_state
 
 FORMAT = "flatland-stream/1"
 FIELDS = Frames._fields
 MAX_LINE = 4_000_000
-MAX_SPEED = 1000.0  # room units per second: far above any push (a 45-force push moves a ball about 10 per s)
 
 
 
@@ -142,7 +141,7 @@ def read_stream(path: str | os.PathLike, *, follow: bool = True, poll: float = 0
               "attached": (m,)}
 
     def frames() -> Iterator[WorldState]:
-        expected = 0
+        expected, previous = 0, None
         for number, line in lines:
             obj = _parse(path, number, line)
             if obj.get("end"):
@@ -150,37 +149,25 @@ def read_stream(path: str | os.PathLike, *, follow: bool = True, poll: float = 0
             if obj.get("frame") != expected:
                 raise StreamError(f"{path}:{number}: expected frame {expected}, got {obj.get('frame')!r}")
             arrays = {}
-            where = f"{path}:{number}: frame {expected}"
+            where = f"{path}:{number}"
             for name, shape in shapes.items():
                 if name == "attached":
                     raw = obj.get(name)
                     if (not isinstance(raw, list) or len(raw) != m
-                            or any(isinstance(v, bool) or not isinstance(v, int) for v in raw)):
-                        raise StreamError(f"{where}: 'attached' must be {m} integers")
-                    for k, held in enumerate(raw):
-                        agent = scene.agent_indices[k]
-                        if held != -1 and not (0 <= held < n and held != agent):
-                            raise StreamError(f"{where}: {scene.entities[agent].name} holds {held}, which is not "
-                                              "another entity's index (or -1)")
+                            or any(isinstance(v, bool) or not isinstance(v, int) or abs(v) > 2 ** 62 for v in raw)):
+                        raise StreamError(f"{where}: frame {expected}: 'attached' must be {m} integers")
                     arrays[name] = np.asarray(raw, dtype=np.int64)
                     continue
                 try:
                     arr = np.asarray(obj[name], dtype=np.float64)
                 except (KeyError, TypeError, ValueError, OverflowError):
-                    raise StreamError(f"{where}: missing or non-numeric {name!r}") from None
+                    raise StreamError(f"{where}: frame {expected}: missing or non-numeric {name!r}") from None
                 if arr.shape != shape or not np.isfinite(arr).all():
-                    raise StreamError(f"{where}: {name!r} must be finite with shape {shape}")
+                    raise StreamError(f"{where}: frame {expected}: {name!r} must be finite with shape {shape}")
                 arrays[name] = arr
-            speed = np.linalg.norm(arrays["velocities"], axis=1)
-            if speed.max(initial=0.0) > MAX_SPEED:
-                k = int(np.argmax(speed))
-                raise StreamError(f"{where}: {scene.entities[k].name} moves at {speed[k]:.3g} room units per "
-                                  f"second, above {MAX_SPEED:g}")
-            for k in range(n):
-                try:
-                    check_position(scene, k, arrays["positions"][k], where=where, tolerance=POSITION_TOLERANCE)
-                except SceneError as err:
-                    raise StreamError(str(err)) from None
+            check_motion(where, scene, arrays["positions"][None], arrays["velocities"][None],
+                         arrays["attached"][None], StreamError, previous=previous, first_frame=expected)
+            previous = arrays["positions"]
             expected += 1
             yield frozen_state(*(arrays[name] for name in FIELDS))
 
@@ -188,14 +175,7 @@ def read_stream(path: str | os.PathLike, *, follow: bool = True, poll: float = 0
 
 
 def _parse(path: Path, number: int, line: str) -> dict:
-    if not _json_depth_ok(line):
-        raise StreamError(f"{path}:{number}: JSON nested too deeply")
-    try:
-        obj = json.loads(line)
-    except json.JSONDecodeError as err:
-        raise StreamError(f"{path}:{number}: not JSON: {err.msg}") from None
-    except (ValueError, RecursionError) as err:  # e.g. an integer of more than 4,300 digits
-        raise StreamError(f"{path}:{number}: cannot be read ({err})") from None
+    obj = parse_json(line, f"{path}:{number}", StreamError)
     if not isinstance(obj, dict):
         raise StreamError(f"{path}:{number}: each line must be a JSON object")
     return obj

@@ -35,7 +35,6 @@ same within the resampling error.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -44,13 +43,23 @@ import numpy as np
 
 from flatland_ppl.errors import SceneError, StimulusError
 from flatland_ppl.physics.params import DEFAULT_PARAMS, PhysicsParams
-from flatland_ppl.physics.scene import EntitySpec, Landmark, SceneSpec, Wall, segment_distance, validate_scene
+from flatland_ppl.physics.scene import EntitySpec, Landmark, SceneSpec, Wall, validate_scene
+from flatland_ppl.physics.validation import (
+    MAX_ENTITIES,
+    MAX_FRAMES,
+    MAX_MAGNITUDE,
+    POSITION_TOLERANCE,
+    WALL_SLACK,
+    check_positions,
+    is_finite_number,
+    parse_json,
+)
 from flatland_ppl.physics.world import NO_ATTACHMENT, Frames
 
 FORMAT = "flatland-trajectories"
 VERSION = 1
-DEFAULT_TOLERANCE = 0.15  # = stimulus.POSITION_TOLERANCE, the contact slack every stimulus file allows
-WALL_SLACK = 0.05  # scene.check_position's own allowance at walls
+DEFAULT_TOLERANCE = POSITION_TOLERANCE  # the contact slack every stimulus file allows
+MAX_FILE_BYTES = 512_000_000  # a recording of MAX_FRAMES frames of a few entities, written as JSON
 DEFAULT_COLOURS = {"agent": ("#ff7f0e", "#9467bd", "#2ca02c", "#8c564b"), "object": ("#7f7f7f", "#bcbd22")}
 _TOP = ("format", "version", "room", "walls", "landmarks", "entities", "frames")
 
@@ -76,8 +85,9 @@ class _Reader:
         return data
 
     def number(self, value, field: str, *, positive: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            self.fail(f"{field} must be a finite number, got {value!r}")
+        if not is_finite_number(value, MAX_MAGNITUDE):
+            self.fail(f"{field} must be a finite number of magnitude at most {MAX_MAGNITUDE:g}, got "
+                      f"{str(value)[:40]}")
         if positive and value <= 0:
             self.fail(f"{field} must be positive, got {value!r}")
         return float(value)
@@ -142,6 +152,8 @@ def _entities(r: _Reader, data) -> tuple[list[dict], list[dict]]:
                     "offset": offset})
     if not out:
         r.fail("entities: a scene needs at least one entity")
+    if len(out) > MAX_ENTITIES:
+        r.fail(f"entities: {len(out)} entities, more than the limit of {MAX_ENTITIES}")
     names = [e["name"] for e in out]
     if len(set(names)) != len(names):
         r.fail(f"entities: names must be unique, got {names}")
@@ -184,6 +196,8 @@ def _frames(r: _Reader, data, entities: list[dict]):
     frames = r.items(data, "frames")
     if len(frames) < 2:
         r.fail(f"frames: at least 2 frames are needed, got {len(frames)}")
+    if len(frames) > MAX_FRAMES:
+        r.fail(f"frames: {len(frames):,} frames, more than the limit of {MAX_FRAMES:,}")
     times, positions, velocities, attached = [], [], [], []
     with_velocities = None
     for f, frame in enumerate(frames):
@@ -219,25 +233,16 @@ def _frames(r: _Reader, data, entities: list[dict]):
 
 def _impossible(scene: SceneSpec, positions: np.ndarray, times: np.ndarray, tolerance: float, r: _Reader) -> None:
     """Refuse the first entity further than ``tolerance`` into a wall, beyond the room or into another."""
-    for f in range(len(times)):
-        at = f"frame {f} (t = {times[f]:g} s)"
-        for i, e in enumerate(scene.entities):
-            x, y = positions[f, i]
-            reach = max(e.radius - x, x - (scene.width - e.radius), e.radius - y, y - (scene.height - e.radius))
-            if reach > tolerance:
-                r.fail(f"{at}: entity {e.name!r} at ({x:.3f}, {y:.3f}) reaches {reach:.3f} beyond the "
-                       f"{scene.width:g}x{scene.height:g} room (tolerance {tolerance:g})")
-            for k, wall in enumerate(scene.walls):
-                depth = e.radius + scene.wall_radius - WALL_SLACK - segment_distance((x, y), wall.start, wall.end)
-                if depth > tolerance:
-                    r.fail(f"{at}: entity {e.name!r} at ({x:.3f}, {y:.3f}) is {depth:.3f} inside wall {k} "
-                           f"(tolerance {tolerance:g})")
-            for j in range(i + 1, len(scene.entities)):
-                other = scene.entities[j]
-                overlap = e.radius + other.radius - float(np.linalg.norm(positions[f, i] - positions[f, j]))
-                if overlap > tolerance:
-                    r.fail(f"{at}: entities {e.name!r} and {other.name!r} overlap by {overlap:.3f} "
-                           f"(tolerance {tolerance:g})")
+    at = lambda f: f"frame {f} (t = {times[f]:g} s)"  # noqa: E731
+    check_positions(r.where, scene, positions, StimulusError, tolerance=tolerance, frame_label=at)
+    for i, e in enumerate(scene.entities):
+        for j in range(i + 1, len(scene.entities)):
+            other = scene.entities[j]
+            overlap = e.radius + other.radius - np.linalg.norm(positions[:, i] - positions[:, j], axis=-1)
+            if (overlap > tolerance).any():
+                f = int(np.argmax(overlap > tolerance))
+                r.fail(f"{at(f)}: entities {e.name!r} and {other.name!r} overlap by {overlap[f]:.3f} "
+                       f"(tolerance {tolerance:g})")
 
 
 def _settled(scene: SceneSpec, start: np.ndarray) -> np.ndarray:
@@ -333,12 +338,15 @@ def trajectories_to_stimulus(data: dict, *, tolerance: float = DEFAULT_TOLERANCE
 def load_trajectories(path: str | os.PathLike, **kwargs):
     """``trajectories_to_stimulus`` of a JSON file (its name is the stimulus's name unless given)."""
     path = Path(path)
+    if not path.is_file():
+        raise StimulusError(f"{path}: no such file")
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise StimulusError(f"{path}: {path.stat().st_size:,} bytes, more than the limit of {MAX_FILE_BYTES:,}")
     try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise StimulusError(f"{path}: not JSON: {exc.msg} at line {exc.lineno}") from None
+        text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
-        raise StimulusError(f"{path}: not a text file") from None
+        raise StimulusError(f"{path}: not a UTF-8 text file") from None
+    data = parse_json(text, str(path), StimulusError, max_bytes=MAX_FILE_BYTES)
     kwargs.setdefault("name", path.stem)
     return trajectories_to_stimulus(data, where=str(path), **kwargs)
 

@@ -13,7 +13,7 @@ SPEC.loader.exec_module(fuzz)
 
 def test_fuzzed_inputs_get_one_line_errors_naming_their_file(tmp_path, monkeypatch):
     monkeypatch.setenv("FLATLAND_MODEL_TIMEOUT", "3")
-    result = fuzz.fuzz({"stimulus": 200, "stream": 60, "model": 8, "csv": 60}, seed=2026, work=tmp_path,
+    result = fuzz.fuzz({"stimulus": 200, "stream": 60, "model": 8, "csv": 60, "import": 60}, seed=2026, work=tmp_path,
                        progress=False)
     for kind, tally in result.items():
         assert tally["uncaught"] == tally["unnamed"] == tally["hang"] == 0, (kind, tally["examples"])

@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import sys
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -26,7 +27,7 @@ from flatland_ppl.errors import SettingsError
 from flatland_ppl.parallel import imap_progress
 from flatland_ppl.physics import DEFAULT_PARAMS, LAYOUTS, Frames, SceneError, make_scene, reset
 from flatland_ppl.physics.build import DEFAULT_ENTITIES
-from flatland_ppl.physics.files import atomic_open
+from flatland_ppl.physics.files import atomic_open, file_sha256
 from flatland_ppl.physics.stimulus import Stimulus, StimulusError, load_stimulus, save_stimulus
 from flatland_ppl.vocabulary import pair_relationship
 
@@ -254,14 +255,15 @@ def _jsonable(obj):
 
 MISMATCH_COLUMNS = ("agents_action_temperature", "agents_lapse", "mass_spread", "drag_scale", "friction_scale",
                     "force_scale", "position_noise", "timing_jitter")
-MANIFEST_COLUMNS = ("file", "index", "layout", "goal_0", "goal_1", "strength_0", "strength_1", "alpha_01", "alpha_10",
+MANIFEST_COLUMNS = ("file", "sha256", "index", "layout", "goal_0", "goal_1", "strength_0", "strength_1", "alpha_01", "alpha_10",
                     "relationship", "success_frame_0", "success_frame_1") + MISMATCH_COLUMNS
 
 
 def manifest_row(path: Path, stim: Stimulus) -> dict:
     t = stim.ground_truth
     o = t["outcomes"]
-    return {"file": path.name, "index": t["generator"]["index"], "layout": stim.scene.layout,
+    return {"file": path.name, "sha256": file_sha256(path), "index": t["generator"]["index"],
+            "layout": stim.scene.layout,
             "goal_0": o["goal_labels"][0], "goal_1": o["goal_labels"][1],
             "strength_0": t["strengths"][0], "strength_1": t["strengths"][1],
             "alpha_01": t["alpha"][0][1], "alpha_10": t["alpha"][1][0], "relationship": t["relationship"],
@@ -269,18 +271,48 @@ def manifest_row(path: Path, stim: Stimulus) -> dict:
             **{k: t["generator"].get("world", {}).get(k, "") for k in MISMATCH_COLUMNS}}
 
 
+CHECKSUMS = "stimuli.sha256"  # one "<sha256>  <file>" line per stimulus as it is written (sha256sum -c reads it)
+
+
 def _worker(job):
     index, seed, config, out = job
     path = Path(out) / f"stim_{index:05d}.npz"
     stim = generate_one(index, seed, config)
     save_stimulus(path, stim)
-    return index
+    return index, file_sha256(path)
 
 
-def _complete(path: Path, index: int | None = None, seed: int | None = None) -> bool:
-    """Whether ``path`` holds stimulus ``index`` of the run ``seed``: a valid file whose ground truth says so
-    (a stimulus copied over another is not complete, and is generated again)."""
+def read_checksums(out: Path) -> dict[str, str]:
+    """{file name: SHA-256} recorded in ``out/stimuli.sha256`` (the last line of a file wins; a torn last line
+    of an interrupted run, or any line that is not ``<64 hex digits>  <name>``, is ignored)."""
+    path = Path(out) / CHECKSUMS
     if not path.exists():
+        return {}
+    record = {}
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        digest, _, name = line.partition("  ")
+        if len(digest) == 64 and all(c in "0123456789abcdef" for c in digest) and name.startswith("stim_"):
+            record[name] = digest
+    return record
+
+
+def _record_checksum(out: Path, name: str, digest: str) -> None:
+    with open(Path(out) / CHECKSUMS, "a", encoding="utf-8") as fh:
+        fh.write(f"{digest}  {name}\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _complete(path: Path, index: int | None = None, seed: int | None = None,
+              checksums: dict[str, str] | None = None) -> bool:
+    """Whether ``path`` holds stimulus ``index`` of the run ``seed``: a valid file whose ground truth says so
+    and, when the folder recorded one, whose SHA-256 is the one written (a stimulus copied over another, or
+    edited, is not complete, and is generated again)."""
+    if not path.exists():
+        return False
+    if checksums and path.name in checksums and file_sha256(path) != checksums[path.name]:
+        print(f"{path}: its SHA-256 differs from the one recorded in {CHECKSUMS} when it was written; "
+              "generating it again", file=sys.stderr)
         return False
     try:
         stim = load_stimulus(path)
@@ -311,11 +343,16 @@ def generate(out: Path, *, n: int, seed: int, config: GeneratorConfig = Generato
     else:
         with atomic_open(settings, "w", encoding="utf-8") as fh:
             json.dump(wanted, fh, indent=1)
-    todo = [i for i in range(n) if not _complete(out / f"stim_{i:05d}.npz", i, seed)]
+    checksums = read_checksums(out)
+    todo = [i for i in range(n) if not _complete(out / f"stim_{i:05d}.npz", i, seed, checksums)]
+    for i in range(n):  # a folder of an earlier version, or a file written before its line: record it now
+        name = f"stim_{i:05d}.npz"
+        if i not in todo and name not in checksums:
+            _record_checksum(out, name, file_sha256(out / name))
     jobs = [(i, seed, config, str(out)) for i in todo]
-    for _ in imap_progress(_worker, jobs, workers=workers, desc="generate", unit="stim", progress=progress, total=n,
-                           initial=n - len(todo)):
-        pass
+    for index, digest in imap_progress(_worker, jobs, workers=workers, desc="generate", unit="stim",
+                                       progress=progress, total=n, initial=n - len(todo)):
+        _record_checksum(out, f"stim_{index:05d}.npz", digest)
     return write_manifest(out, n)
 
 

@@ -28,6 +28,7 @@ from typing import Callable
 
 import numpy as np
 
+from flatland_ppl import vocabulary
 from flatland_ppl.errors import SettingsError
 from flatland_ppl.physics import SceneSpec
 
@@ -35,6 +36,7 @@ ON = "on"
 TOUCH = "touch"
 AVOID = "avoid"
 GOAL_KINDS = (ON, TOUCH, AVOID)  # the symbolic conditions a goal can state (``Goal.kind``)
+assert GOAL_KINDS == vocabulary.GOAL_KINDS  # the stimulus loader checks ground truth against the shared words
 SOCIAL_LABELS = ("help", "hinder")
 TOUCH_GAP = 0.3
 AVOID_GAP = 4.0  # an avoiding agent wants at least this gap (room units, surface to surface)

@@ -26,7 +26,9 @@ def add_generate(sub) -> None:
     p = sub.add_parser("generate", help="generate stimuli with planning agents and ground truth (resumable)",
                        formatter_class=HelpFormatter,
                        description="Generate stimuli with planning agents and ground truth into OUT/stim_00000.npz, "
-                                   "... and OUT/manifest.csv; a rerun resumes where an interrupted one stopped.")
+                                   "... and OUT/manifest.csv; a rerun resumes where an interrupted one stopped. "
+                                   "OUT/stimuli.sha256 records each file's SHA-256 as it is written (sha256sum -c "
+                                   "checks it); on resume a file that differs is generated again.")
     p.add_argument("--n", type=positive(int), required=True, help="number of stimuli")
     p.add_argument("--seed", type=int, default=0, help="run seed; stimulus i uses SeedSequence([seed, i])")
     p.add_argument("--out", type=Path, required=True, help="output folder")

@@ -24,7 +24,6 @@ style: model vs. reference per stimulus) and ``entropy.png``.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -48,6 +47,7 @@ from flatland_ppl.evaluation.metrics import (
     truth_judgement,
 )
 from flatland_ppl.evaluation.targets import Judgement, Targets
+from flatland_ppl.physics.files import file_sha256
 from flatland_ppl.settings import Execution, Observer, SearchBudget
 from flatland_ppl.vocabulary import GENERIC_LABELS
 
@@ -63,14 +63,6 @@ class EvalStimulus(NamedTuple):
 
 
 # -- one stimulus per judge (batch functions) ------------------------------------------------------------------
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
 
 def _record(stim_path, judgement: Judgement, seconds: float, **extra) -> dict:
     return {"stimulus": str(stim_path), "sha256": file_sha256(Path(stim_path)), **judgement.to_json(),

@@ -30,6 +30,7 @@ likelihood is.
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib.util
 import math
 import os
@@ -91,6 +92,51 @@ def time_limit(seconds: float, what: str):
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+
+
+class ExitCalled(SystemExit):
+    """``os._exit`` called by a model file: raised instead of ending the process (see :func:`no_exit`)."""
+
+    how = "os._exit"
+
+
+def exit_call(err: SystemExit) -> str:
+    """How a model file tried to end the program: ``sys.exit(0)`` or ``os._exit(0)``."""
+    return f"{getattr(err, 'how', 'sys.exit')}({err.code!r})"
+
+
+@contextlib.contextmanager
+def no_exit():
+    """Within the block ``os._exit`` raises :class:`ExitCalled` (a ``SystemExit``) instead of ending the process
+    with no output, so a model file that calls it is refused like one that calls ``sys.exit``.
+
+    A model file is Python that runs with your rights: this and the time limit catch mistakes, not malice
+    (``os.kill``, ``signal`` or a C extension can still end the process)."""
+    real = os._exit
+
+    def refuse(code=0):
+        raise ExitCalled(code)
+
+    os._exit = refuse
+    try:
+        yield
+    finally:
+        os._exit = real
+
+
+def guarded_model(model: Callable, path) -> Callable:
+    """``model`` that runs under :func:`no_exit` and reports ``sys.exit``/``os._exit`` as a ModelError."""
+
+    @functools.wraps(model)
+    def run(*args, **kwargs):
+        try:
+            with no_exit():
+                return model(*args, **kwargs)
+        except SystemExit as err:
+            raise ModelError(f"{model_line(path, err)}: model() called {exit_call(err)}; a model file must not "
+                             "end the program") from None
+
+    return run
 
 
 def model_line(path, err: BaseException) -> str:
@@ -179,14 +225,14 @@ def load_model_file(path: str | Path | None = None) -> ModelFile:
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     try:
-        with jax.enable_x64(True), time_limit(model_timeout(), f"{path}: importing the model file"):
+        with jax.enable_x64(True), time_limit(model_timeout(), f"{path}: importing the model file"), no_exit():
             spec.loader.exec_module(module)
     except ModelError:
         raise
     except SyntaxError as err:
         raise ModelError(f"{path}:{err.lineno}: syntax error: {err.msg}") from None
     except SystemExit as err:
-        raise ModelError(f"{model_line(path, err)}: the model file called sys.exit({err.code!r}) while it was "
+        raise ModelError(f"{model_line(path, err)}: the model file called {exit_call(err)} while it was "
                          "imported; a model file must not end the program") from None
     except Exception as err:  # a user's file can raise anything on import
         raise ModelError(f"{model_line(path, err)}: importing the model file failed: {type(err).__name__}: "
@@ -196,6 +242,7 @@ def load_model_file(path: str | Path | None = None) -> ModelFile:
     model = getattr(module, "model", None)
     if not callable(model):
         raise ModelError(f"{path}: the model file must define a function model(likelihood)")
+    model = guarded_model(model, path)
     has_grid, has_range = hasattr(module, "STRENGTHS"), hasattr(module, "STRENGTH_RANGE")
     if has_grid and has_range:
         raise ModelError(f"{path}: define either STRENGTHS (a grid) or STRENGTH_RANGE (continuous), not both")
@@ -243,4 +290,4 @@ def load_model_file(path: str | Path | None = None) -> ModelFile:
     return ModelFile(path, model, strengths, alphas, observer, strength_range, tuple(noise), goal_types)
 
 
-__all__ = ["DEFAULT_MODEL", "MODEL_TIMEOUT", "ModelFile", "model_line", "model_timeout", "time_limit", "NOISE_GRIDS", "OBSERVER_CONSTANTS", "ROOT_MODELS", "load_model_file"]
+__all__ = ["DEFAULT_MODEL", "ExitCalled", "guarded_model", "no_exit", "MODEL_TIMEOUT", "ModelFile", "model_line", "model_timeout", "time_limit", "NOISE_GRIDS", "OBSERVER_CONSTANTS", "ROOT_MODELS", "load_model_file"]

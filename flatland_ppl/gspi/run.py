@@ -16,7 +16,7 @@ import jax
 import numpy as np
 
 from flatland_ppl.errors import ModelError
-from flatland_ppl.gspi.model_file import ModelFile, model_line, model_timeout, time_limit
+from flatland_ppl.gspi.model_file import ModelFile, exit_call, model_line, model_timeout, time_limit
 from flatland_ppl.gspi.prepare import Prepared, prepare
 from flatland_ppl.gspi.tables import Tables, compute_tables, compute_tables_with_predictions
 from flatland_ppl.inference.enumerate import EnumerationError, EnumerationResult, enumerate_model
@@ -78,7 +78,7 @@ def prior_grid(prepared: Prepared) -> np.ndarray:
     except ModelError:
         raise
     except SystemExit as err:
-        raise ModelError(f"{model_line(path, err)}: model() called sys.exit({err.code!r}); a model file must not "
+        raise ModelError(f"{model_line(path, err)}: model() called {exit_call(err)}; a model file must not "
                          "end the program") from None
     except Exception as err:  # the user's model() can raise anything
         raise ModelError(f"{model_line(path, err)}: model() failed: {type(err).__name__}: "

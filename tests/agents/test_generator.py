@@ -95,3 +95,31 @@ def test_a_truncated_generator_json_is_named(tmp_path):
     settings.write_text(settings.read_text()[:40])
     with pytest.raises(SettingsError, match=r"generator.json: cannot be read \(.*\); delete it"):
         generate(tmp_path, n=1, seed=3, config=config, workers=1, progress=False)
+
+
+def test_an_edited_stimulus_is_caught_by_its_content_hash_on_resume(tmp_path, capsys):
+    """Issue #15: a stimulus edited after it was written, though valid and of the right index and seed, differs
+    from the SHA-256 recorded as it was written, and is generated again; the manifest lists every file's hash."""
+    import dataclasses
+
+    from flatland_ppl.agents.generator import CHECKSUMS, read_checksums
+    from flatland_ppl.physics.files import file_sha256
+    from flatland_ppl.physics.stimulus import save_stimulus
+
+    config = GeneratorConfig(duration=0.3, simulations=4, depth=2)
+    generate(tmp_path, n=2, seed=3, config=config, workers=1, progress=False)
+    original = load_stimulus(tmp_path / "stim_00001.npz")
+    recorded = read_checksums(tmp_path)
+    assert recorded == {f: file_sha256(tmp_path / f) for f in ("stim_00000.npz", "stim_00001.npz")}
+    edited = dataclasses.replace(original, metadata={**original.metadata, "note": "edited by hand"})
+    save_stimulus(tmp_path / "stim_00001.npz", edited)
+    capsys.readouterr()
+    generate(tmp_path, n=2, seed=3, config=config, workers=1, progress=False)
+    assert "stim_00001.npz: its SHA-256 differs" in capsys.readouterr().err
+    assert load_stimulus(tmp_path / "stim_00001.npz") == original
+    with open(tmp_path / "manifest.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["sha256"] for r in rows] == [file_sha256(tmp_path / r["file"]) for r in rows]
+    (tmp_path / CHECKSUMS).unlink()  # a folder written before the hashes: resumes, and records them
+    generate(tmp_path, n=2, seed=3, config=config, workers=1, progress=False)
+    assert read_checksums(tmp_path) == recorded

@@ -1,6 +1,7 @@
 """Continuous strengths: the lattice likelihood against the grid, interpolation, Rao–Blackwellised importance
 sampling against exact enumeration and quadrature, diagnostics, model-file errors, determinism, outputs."""
 
+import inspect
 import json
 import math
 import textwrap
@@ -231,7 +232,7 @@ def test_log_evidence_agrees_with_quadrature(tiny):
     ui, uj = np.repeat(u, len(u)), np.tile(u, len(u))
     ll = np.asarray(lik.log_likelihood(np.exp(ui), np.exp(uj))).reshape(len(ui), -1)
     log_marg = np.logaddexp.reduce(ll, axis=1) - 2 * math.log(G * len(mf.alphas))  # uniform goal/alpha priors
-    prior = mf.model.__globals__["strength_prior"]()
+    prior = inspect.unwrap(mf.model).__globals__["strength_prior"]()
     log_prior = np.asarray(prior.log_prob(np.exp(ui)) + prior.log_prob(np.exp(uj))) + ui + uj  # density in log f
     quad = float(np.logaddexp.reduce(log_marg + log_prior) + 2 * math.log(edges[1] - edges[0]))
     with warnings.catch_warnings():
@@ -368,7 +369,7 @@ def test_enumerate_given_matches_log_density_cell_by_cell():
                   cond.sites[3]: kj}
         ref = float(log_density(handlers.seed(mf.model, jax.random.PRNGKey(0)), (lik,), {}, params)[0])
         assert cond.log_joint[n, gi, ki, gj, kj] == pytest.approx(ref, rel=1e-12, abs=1e-9)
-    prior = mf.model.__globals__["strength_prior"]()
+    prior = inspect.unwrap(mf.model).__globals__["strength_prior"]()
     np.testing.assert_allclose(cond.log_given, np.asarray(prior.log_prob(f[:, 0]) + prior.log_prob(f[:, 1])),
                                rtol=1e-12)
 

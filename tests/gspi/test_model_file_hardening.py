@@ -39,6 +39,21 @@ def test_sys_exit_at_import_is_refused_with_its_line(tmp_path):
         load_model_file(path)
 
 
+def test_os_exit_at_import_is_refused_with_its_line(tmp_path):
+    path = model_file(tmp_path, top="import os\nos._exit(0)")
+    with pytest.raises(ModelError, match=r"broken.py:2: the model file called os._exit\(0\) while it was imported"):
+        load_model_file(path)
+
+
+def test_os_exit_inside_model_is_refused_even_if_imported_by_name(tmp_path):
+    path = model_file(tmp_path, top="from os import _exit", body="_exit(4)")
+    with pytest.raises(ModelError, match=r"broken.py:\d+: model\(\) called os._exit\(4\)"):
+        traced(path)
+    import os
+
+    assert os._exit.__module__ == "posix"  # the guard put the real one back
+
+
 def test_an_exception_inside_model_names_the_line(tmp_path):
     path = model_file(tmp_path, body="x = 1 / 0")
     line = path.read_text().splitlines().index("    x = 1 / 0") + 1
@@ -72,11 +87,12 @@ def test_a_nan_factor_is_named(tmp_path):
         traced(path)
 
 
-def test_the_command_exits_2_not_0_on_a_model_file_that_exits(tmp_path, tiny_stimulus_path):
-    path = model_file(tmp_path, top="import sys\nsys.exit(0)")
+@pytest.mark.parametrize("exit_call", ["sys.exit(0)", "os._exit(0)"])
+def test_the_command_exits_2_not_0_on_a_model_file_that_exits(tmp_path, tiny_stimulus_path, exit_call):
+    path = model_file(tmp_path, top=f"import sys, os\n{exit_call}")
     done = subprocess.run([sys.executable, "-m", "flatland_ppl.cli", "infer", str(tiny_stimulus_path), "--model",
                            str(path), "--out", str(tmp_path / "out")], capture_output=True, text=True)
-    assert done.returncode == 2 and "sys.exit(0)" in done.stderr and "Traceback" not in done.stderr
+    assert done.returncode == 2 and exit_call in done.stderr and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
 
 

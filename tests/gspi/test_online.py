@@ -86,7 +86,7 @@ def test_stream_errors_are_one_line(tiny, tmp_path):
         "missing": (None, "no such stream file"),
         "empty": ("", "empty stream file"),
         "format": ('{"format": "other"}\n', "not a flatland-stream/1 stream"),
-        "json": (lines[0] + "\n{not json\n", ":2: not JSON"),
+        "json": (lines[0] + "\n{not json\n", ":2: not valid JSON"),
         "order": (lines[0] + "\n" + lines[2] + "\n", ":2: expected frame 0, got 1"),
         "shape": (lines[0] + "\n" + json.dumps({**json.loads(lines[1]), "positions": [[1, 2]]}) + "\n",
                   "'positions' must be finite with shape (3, 2)"),

@@ -131,7 +131,7 @@ def _with_frames(good, tmp_path, name, edit):
 
 
 @pytest.mark.parametrize("name, edit, words", [
-    ("fast.npz", lambda e: e["velocities"].__setitem__((1, 0, 0), 1e308), "moves at inf room units per second"),
+    ("fast.npz", lambda e: e["velocities"].__setitem__((1, 0, 0), 1e308), "moves at 1e+308 room units per second"),
     ("jump.npz", lambda e: e["positions"].__setitem__((3, 0, 0), e["positions"][3, 0, 0] + 8.0),
      "jumps"),
     ("overlap.npz", lambda e: e["positions"].__setitem__((2, 1), e["positions"][2, 0]), "overlap"),

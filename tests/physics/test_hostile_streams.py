@@ -41,12 +41,16 @@ def consume(path):
      "outside the 20x20 room"),
     (lambda f: f["positions"].__setitem__(0, [1e308, 3.0]), "outside"),
     (lambda f: f["velocities"].__setitem__(0, [1e308, 0.0]), "moves at"),
-    (lambda f: f.__setitem__("attached", [99, -1]), "holds 99, which is not another entity"),
-    (lambda f: f.__setitem__("attached", [-7, -1]), "holds -7"),
-    (lambda f: f.__setitem__("attached", [0, -1]), "holds 0"),  # orange holding itself
+    (lambda f: f.__setitem__("attached", [99, -1]), "attached: frame 1: agent 'orange' holds entity index 99, outside -1..2"),
+    (lambda f: f.__setitem__("attached", [-7, -1]), "holds entity index -7"),
+    (lambda f: f.__setitem__("attached", [0, -1]), "is attached to itself"),
     (lambda f: f.__setitem__("attached", [1.5, -1]), "'attached' must be 2 integers"),
-    (lambda f: "[" * 5000 + "]" * 5000, "nested too deeply"),
+    (lambda f: "[" * 5000 + "]" * 5000, "nested deeper than 64"),
     (lambda f: '{"frame": 1' + "9" * 5000 + "}", "cannot be read"),
+    # the shared invariants of recorded motion (physics.validation), as a stimulus file's frames have them
+    (lambda f: f["positions"].__setitem__(0, [f["positions"][0][0], f["positions"][0][1] + 3.5]),
+     "positions: frame 1: entity 'orange' jumps"),
+    (lambda f: f.__setitem__("attached", [2, -1]), "'orange' holds 'ball'"),
 ])
 def test_bad_frames_are_refused_with_line_and_reason(stream, tmp_path, edit, words):
     path = edited(stream, tmp_path, edit)
@@ -66,7 +70,7 @@ def test_a_position_inside_a_wall(tmp_path):
     frame["positions"][0] = [10.0, 10.0]  # on the central wall
     lines[1] = json.dumps(frame)
     path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(StreamError, match=r"w.jsonl:2: frame 0: .*inside wall"):
+    with pytest.raises(StreamError, match=r"w.jsonl:2: positions: frame 0: .*inside wall"):
         consume(path)
 
 
@@ -79,3 +83,18 @@ def test_bytes_that_are_not_utf8(stream, tmp_path):
 
 def test_the_good_stream_reads(stream):
     assert len(consume(stream)) == 6
+
+
+def test_overlapping_entities_in_a_frame(tmp_path):
+    from flatland_ppl.physics import make_scene
+
+    scene = make_scene("split-v-door-top", [(4.0, 12.0), (15.0, 8.0), (6.5, 12.0)])  # ball 2.5 from orange
+    frames = rollout(scene, np.zeros((1, 2), dtype=np.int64), [20.0, 20.0])
+    path = write_stream(tmp_path / "o.jsonl", Stimulus(scene=scene, params=DEFAULT_PARAMS, frames=frames))
+    lines = path.read_text().splitlines()
+    frame = json.loads(lines[1])
+    frame["positions"][2] = [5.0, 12.0]  # 1.5 closer (no jump), centres 1.0 apart: radii 1 and 1.2
+    lines[1] = json.dumps(frame)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(StreamError, match=r"o.jsonl:2: positions: frame 0: entities 'orange' and 'ball' overlap"):
+        consume(path)

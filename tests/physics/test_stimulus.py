@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import flatland_ppl.physics.stimulus as stimulus_module
+import flatland_ppl.physics.validation as validation_module
 from flatland_ppl.physics import DEFAULT_PARAMS, PhysicsParams, default_scene, reset, rollout, step
 from flatland_ppl.physics.scene import SceneError
 from flatland_ppl.physics.stimulus import (
@@ -29,7 +30,8 @@ N_DECISIONS = 20
 def _ground_truth():
     return {
         "strengths": list(STRENGTHS),
-        "goals": [{"type": "deliver", "entity": "ball", "landmark": "red"}, {"type": "chase", "target": "orange"}],
+        "goals": [{"type": "on", "entity": "ball", "landmark": "red"},
+                  {"type": "touch", "entity": "purple", "target": "orange"}],
         "alpha": [[1.0, 0.5], [-0.5, 1.0]],
         "seed": 0,
         "relationship": "helping",
@@ -357,12 +359,12 @@ BAD_FILES = [
      r"actions: expected shape \(20, 2\) \(n_decisions x n_agents\), got \(20, 1\)"),
     # values
     ("velocities-nan", _put("velocities", (7, 2, 1), np.nan),
-     r"velocities: non-finite value nan in frame 7 \(entity 'ball'\)"),
-    ("positions-inf", _put("positions", (3, 0, 0), np.inf), r"positions: non-finite value inf in frame 3 \(entity "
-                                                             r"'orange'\)"),
-    ("angles-nan", _put("angles", (50, 1), np.nan), r"angles: non-finite value nan in frame 50 \(entity 'purple'\)"),
+     r"velocities: frame 7: entity 'ball' has a non-finite value nan"),
+    ("positions-inf", _put("positions", (3, 0, 0), np.inf), r"positions: frame 3: entity 'orange' has a "
+                                                             r"non-finite value inf"),
+    ("angles-nan", _put("angles", (50, 1), np.nan), r"angles: frame 50: entity 'purple' has a non-finite value nan"),
     ("angular-velocities-inf", _put("angular_velocities", (0, 2), -np.inf),
-     r"angular_velocities: non-finite value -inf in frame 0 \(entity 'ball'\)"),
+     r"angular_velocities: frame 0: entity 'ball' has a non-finite value -inf"),
     ("outside-room", _put("positions", (10, 2), (25.0, 3.0)),
      r"positions: frame 10: entity 'ball' at \(25\.000, 3\.000\) is outside the 20x20 room"),
     ("outside-room-a-bit", _put("positions", (59, 0), (0.8, 12.0)),
@@ -415,20 +417,22 @@ BAD_FILES = [
      r"ground_truth\.strengths\[0\]: expected a finite number, got 'strong'"),
     ("gt-strength-bool", _set("ground_truth", "strengths", 0, True), r"ground_truth\.strengths\[0\]: expected a "
                                                                       r"finite number, got True"),
-    ("gt-goals-length", _set("ground_truth", "goals", [{"type": "wander"}]),
+    ("gt-goals-length", _set("ground_truth", "goals", [{"type": "on"}]),
      r"ground_truth\.goals: expected a list of 2 goals \(one per agent\), got a list of 1"),
     ("gt-goal-not-object", _set("ground_truth", "goals", 1, "chase"),
      r"ground_truth\.goals\[1\]: expected a goal object, got str"),
     ("gt-goal-no-type", _goal(1, type=_DROP), r"ground_truth\.goals\[1\]: missing key 'type'"),
+    ("gt-goal-unknown-type", _goal(1, type="teleport"), r"ground_truth\.goals\[1\]\.type: unknown goal type "
+                                                        r"'teleport'; a goal is one of on, touch, avoid"),
     ("gt-goal-type-not-string", _goal(0, type=3), r"ground_truth\.goals\[0\]\.type: expected a non-empty string, "
                                                   r"got 3"),
     ("gt-goal-unknown-key", _goal(0, colour="red"), r"ground_truth\.goals\[0\]: unknown key\(s\) 'colour'"),
     ("gt-goal-unknown-entity", _goal(0, entity="bal"),
-     r"ground_truth\.goals\[0\] \(type 'deliver'\): entity: unknown entity 'bal'; the scene has orange, purple, ball"),
+     r"ground_truth\.goals\[0\] \(type 'on'\): entity: unknown entity 'bal'; the scene has orange, purple, ball"),
     ("gt-goal-unknown-target", _goal(1, target="green"),
-     r"ground_truth\.goals\[1\] \(type 'chase'\): target: unknown entity 'green'"),
+     r"ground_truth\.goals\[1\] \(type 'touch'\): target: unknown entity 'green'"),
     ("gt-goal-unknown-landmark", _goal(0, landmark="ball"),
-     r"ground_truth\.goals\[0\] \(type 'deliver'\): landmark: unknown landmark 'ball'; the scene has red, green"),
+     r"ground_truth\.goals\[0\] \(type 'on'\): landmark: unknown landmark 'ball'; the scene has red, green"),
     ("gt-goal-entity-not-string", _goal(1, entity=2), r"ground_truth\.goals\[1\]\.entity: expected a non-empty "
                                                       r"string, got 2"),
     ("gt-alpha-rows", _set("ground_truth", "alpha", [[1.0, 0.0]]), r"ground_truth\.alpha: expected a 2 x 2 list"),
@@ -466,7 +470,7 @@ def test_hand_written_good_file_loads(tmp_path, good_file, stim):
 
 @pytest.mark.parametrize("penetration, ok", [(0.1, True), (0.2, False)])
 def test_positions_tolerate_slight_penetration(tmp_path, good_file, penetration, ok, monkeypatch):
-    monkeypatch.setattr(stimulus_module, "MAX_JUMP", 100.0)  # the entities are placed by hand, not moved there
+    monkeypatch.setattr(validation_module, "MAX_JUMP", 100.0)  # the entities are placed by hand, not moved there
     entries = _entries(good_file)
     entries["positions"][20, 0] = (1.0 - penetration, 12.0)  # orange, radius 1, against the west wall
     entries["positions"][21, 2] = (10.0 + 0.2 + 1.2 - 0.05 - penetration, 4.0)  # ball against the inner wall
@@ -483,7 +487,7 @@ def test_positions_tolerate_slight_penetration(tmp_path, good_file, penetration,
 
 def test_null_ground_truth_and_goals_without_names_load(tmp_path, good_file):
     entries = _entries(good_file)
-    entries["meta"]["ground_truth"]["goals"] = [{"type": "wander"}, {"type": "help", "target": "orange"}]
+    entries["meta"]["ground_truth"]["goals"] = [{"type": "on"}, {"type": "touch", "target": "orange"}]
     entries["meta"]["ground_truth"]["seed"] = None
     for key in ("relationship", "generator", "outcomes"):
         del entries["meta"]["ground_truth"][key]
@@ -527,7 +531,7 @@ def _gt(**changes):
 
 BAD_STIMULI = [
     ("nan-positions", lambda s: _with(s, frames=_frames_with(s, "positions", _nan_at((5, 1, 0)))),
-     r"positions: non-finite value nan in frame 5 \(entity 'purple'\)"),
+     r"positions: frame 5: entity 'purple' has a non-finite value nan"),
     ("float32", lambda s: _with(s, frames=_frames_with(s, "velocities", lambda a: a.astype(np.float32))),
      r"velocities: expected dtype float64"),
     ("frames-not-multiple", lambda s: _with(s, frames=s.frames._replace(**{k: v[:59] for k, v in

@@ -97,9 +97,9 @@ def broken(change):
 
 @pytest.mark.parametrize("change, message", [
     (lambda d: d["frames"][2]["positions"].update(a=[5.0, 2.0]),
-     r"frame 2 \(t = 0.2 s\): entity 'a' at \(5.000, 2.000\) is 1.0\d* inside wall 0"),
+     r"frame 2 \(t = 0.2 s\): entity 'a' at \(5.000, 2.000\) is inside wall 0 by 1.0\d*"),
     (lambda d: d["frames"][1]["positions"].update(b=[9.9, 8.0]),
-     r"frame 1 \(t = 0.1 s\): entity 'b' at \(9.900, 8.000\) reaches 0.400 beyond the 10x10 room"),
+     r"frame 1 \(t = 0.1 s\): entity 'b' at \(9.900, 8.000\) is outside the 10x10 room by 0.400"),
     (lambda d: d["frames"][2]["positions"].update(b=[8.0, 6.8]),
      r"frame 2 \(t = 0.2 s\): entities 'b' and 'o' overlap by 0.800"),
     (lambda d: d["frames"][2].update(t=0.1), r"frames\[2\].t: times must increase, got 0.1 after 0.1"),
@@ -149,5 +149,5 @@ def test_flatland_import_refuses_a_bad_file_on_one_line(tmp_path):
     (tmp_path / "nojson.json").write_text("{")
     done = subprocess.run([sys.executable, "-m", "flatland_ppl.cli", "import", str(tmp_path / "nojson.json"),
                            "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 2 and "not JSON" in done.stderr
+    assert done.returncode == 2 and "not valid JSON" in done.stderr
     assert not list(tmp_path.glob("*.npz"))

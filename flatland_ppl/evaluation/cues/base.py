@@ -18,6 +18,7 @@ import numpy as np
 
 from flatland_ppl.errors import CueModelError
 from flatland_ppl.evaluation.targets import COMPARISONS, GENERIC_LABELS, RELATIONS, Judgement, Targets
+from flatland_ppl.physics.files import atomic_open
 
 MODEL_FORMAT = "flatland-cue-model"
 MODEL_VERSION = 1
@@ -87,7 +88,8 @@ def first_line(exc: BaseException) -> str:
 def write_meta(directory: Path, kind: str, settings: dict) -> None:
     directory.mkdir(parents=True, exist_ok=True)
     meta = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "kind": kind, **settings}
-    (directory / "model.json").write_text(json.dumps(meta, indent=1))
+    with atomic_open(directory / "model.json", "w", encoding="utf-8") as fh:
+        json.dump(meta, fh, indent=1)
 
 
 def read_meta(directory: str | Path, kind: str) -> dict:
