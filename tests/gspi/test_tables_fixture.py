@@ -1,0 +1,45 @@
+"""The likelihood tables, and the generator behind the stimulus, bit for bit as the reference implementation
+computed them when ``tests/data/make_tables_fixture.py`` wrote the fixture (issue #16: any faster inner loop must
+leave every bit of them unchanged)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+SPEC = importlib.util.spec_from_file_location("make_tables_fixture", DATA / "make_tables_fixture.py")
+fixture = importlib.util.module_from_spec(SPEC)
+sys.modules["make_tables_fixture"] = fixture
+SPEC.loader.exec_module(fixture)
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    from flatland_ppl.physics.stimulus import load_stimulus
+
+    with np.load(fixture.TABLES) as data:
+        return load_stimulus(fixture.STIMULUS), {k: data[k] for k in data.files}
+
+
+def test_the_tables_are_bit_identical_to_the_fixture(recorded):
+    stim, expected = recorded
+    got = fixture.compute(stim)
+    assert set(got) == set(expected)
+    for name, arr in expected.items():
+        assert got[name].dtype == arr.dtype and got[name].shape == arr.shape, name
+        assert np.array_equal(got[name], arr, equal_nan=True), f"{name}: {np.sum(got[name] != arr)} entries differ"
+
+
+def test_the_generator_reproduces_the_fixture_stimulus(recorded):
+    from flatland_ppl.agents.generator import GeneratorConfig, generate_one
+
+    stim, _ = recorded
+    again = generate_one(fixture.INDEX, fixture.SEED, GeneratorConfig(**fixture.GENERATOR))
+    for a, b in zip(again.frames, stim.frames):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    assert np.array_equal(again.actions, stim.actions) and again.ground_truth == stim.ground_truth
