@@ -5,7 +5,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test test-all bench setup clean figures
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py physics/native_build.py $(wildcard physics/native/*.c physics/native/*.h)
 	@test -x $(PY) || "$$(tools/find-python)" -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'

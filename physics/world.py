@@ -31,6 +31,7 @@ from pymunk._chipmunk import lib as _cp
 
 from flatland_ppl.errors import SettingsError
 
+from . import native
 from .actions import DIRECTIONS, N_ACTIONS, Action
 from .params import DEFAULT_PARAMS, PhysicsParams
 from .scene import SceneSpec, validate_scene
@@ -80,8 +81,9 @@ def frozen_state(positions, velocities, angles, angular_velocities, attached) ->
     return out
 
 
-class Simulator:
-    """A live world for one scene. Not thread-safe; use one per thread or process.
+class ReferenceSimulator:
+    """A live world for one scene, in Python: the documented reference of :class:`Simulator` (which does the same
+    in C, bit for bit; ``tests/physics/test_native.py`` compares them). Not thread-safe.
 
     ``restore(state)`` then ``advance(actions, strengths)`` is the exact transition of :func:`step`.
     """
@@ -278,6 +280,129 @@ class Simulator:
 
 def _xy(v) -> tuple[float, float]:
     return (v.x, v.y)
+
+
+class Simulator(ReferenceSimulator):
+    """A live world for one scene, its transition compiled (``physics/native/world.c``): ``restore``,
+    ``advance``, ``snapshot`` and ``grab_target`` run in C against pymunk's own Chipmunk functions and give the
+    states of :class:`ReferenceSimulator` bit for bit. Without the compiled extension it is the reference.
+    Not thread-safe; use one per thread or process.
+    """
+
+    def __init__(self, scene: SceneSpec, params: PhysicsParams = DEFAULT_PARAMS):
+        super().__init__(scene, params)
+        self._world = None
+        if not native.usable():
+            return
+        ffi, lib = native.ffi, native.lib
+        n, m = len(scene.entities), len(self.agent_indices)
+        self._n, self._m = n, m
+        self._keep = (  # the arrays the C world points into live as long as it does
+            ffi.new("cpBody *[]", [native.cast("cpBody *", b) for b in self._cbodies]),
+            ffi.new("cpShape *[]", [native.cast("cpShape *", sh) for sh in self._cshapes]),
+            ffi.new("int[]", list(self.agent_indices) or [0]),
+            ffi.new("double[]", self._radii.tolist()),
+            ffi.new("double[]", self._masses.tolist()),
+            ffi.new("double[]", DIRECTIONS[:8].ravel().tolist()),
+        )
+        bodies, shapes, agents, radii, masses, dirs = self._keep
+        self._world = lib.fl_world_new(native.cast("cpSpace *", self._cspace), bodies, shapes, n, agents, m, radii,
+                                       masses, self._n_static_shapes, params.dt, params.steps_per_frame,
+                                       params.frames_per_decision, params.grab_gap, params.grab_reach,
+                                       _JOINT_ERROR_BIAS, dirs)
+        if self._world == ffi.NULL:  # pragma: no cover
+            raise MemoryError("the compiled world could not be created")
+        self._lib, self._ffi = lib, ffi
+        self._actions = ffi.new("int64_t[]", max(m, 1))
+        self._strengths = ffi.new("double[]", max(m, 1))
+
+    def __del__(self):
+        world = getattr(self, "_world", None)
+        if world is not None:
+            self._world = None
+            self._lib.fl_world_free(world)  # removes its joints from the space, which is still alive here
+
+    def _buffer(self, arr: np.ndarray, ctype: str):
+        return self._ffi.from_buffer(ctype, arr)
+
+    def restore(self, state: WorldState) -> None:
+        if self._world is None:
+            return super().restore(state)
+        buf = self._ffi.from_buffer
+        pos = np.ascontiguousarray(state.positions, dtype=np.float64)
+        vel = np.ascontiguousarray(state.velocities, dtype=np.float64)
+        ang = np.ascontiguousarray(state.angles, dtype=np.float64)
+        angvel = np.ascontiguousarray(state.angular_velocities, dtype=np.float64)
+        att = np.ascontiguousarray(state.attached, dtype=np.int64)
+        self._lib.fl_world_restore(self._world, buf("double[]", pos), buf("double[]", vel), buf("double[]", ang),
+                                   buf("double[]", angvel), buf("int64_t[]", att))
+
+    def snapshot(self) -> WorldState:
+        if self._world is None:
+            return super().snapshot()
+        n, m = self._n, self._m
+        out = (np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n), np.empty(m, dtype=np.int64))
+        buf = self._ffi.from_buffer
+        self._lib.fl_world_read(self._world, buf("double[]", out[0]), buf("double[]", out[1]),
+                                buf("double[]", out[2]), buf("double[]", out[3]), buf("int64_t[]", out[4]))
+        for arr in out:
+            arr.setflags(write=False)
+        return WorldState(*out)
+
+    def positions(self) -> np.ndarray:
+        if self._world is None:
+            return super().positions()
+        out = np.empty((self._n, 2))
+        null = self._ffi.NULL
+        self._lib.fl_world_read(self._world, self._ffi.from_buffer("double[]", out), null, null, null, null)
+        return out
+
+    def velocities(self) -> np.ndarray:
+        if self._world is None:
+            return super().velocities()
+        out = np.empty((self._n, 2))
+        null = self._ffi.NULL
+        self._lib.fl_world_read(self._world, null, self._ffi.from_buffer("double[]", out), null, null, null)
+        return out
+
+    @property
+    def attached(self) -> np.ndarray:
+        if self._world is None:
+            return super().attached
+        out = np.empty(self._m, dtype=np.int64)
+        self._lib.fl_world_attached(self._world, self._ffi.from_buffer("int64_t[]", out))
+        return out
+
+    def grab_target(self, agent_slot: int) -> int:
+        if self._world is None:
+            return super().grab_target(agent_slot)
+        return int(self._lib.fl_world_grab_target(self._world, agent_slot))
+
+    def advance(self, actions: Sequence[int], strengths: Sequence[float], *, record: bool = False) -> Frames | None:
+        if self._world is None:
+            return super().advance(actions, strengths, record=record)
+        m = self._m
+        if len(actions) != m or len(strengths) != m:
+            raise SettingsError(f"expected {m} actions and {m} strengths, got {len(actions)} and {len(strengths)}")
+        acts, forces = self._actions, self._strengths
+        for k in range(m):
+            a = int(actions[k])
+            if not 0 <= a < N_ACTIONS:
+                raise SettingsError(f"action {a} of agent {k} is outside 0..{N_ACTIONS - 1}")
+            acts[k] = a
+            forces[k] = float(strengths[k])
+        null = self._ffi.NULL
+        if not record:
+            self._lib.fl_world_advance(self._world, acts, forces, null, null, null, null, null)
+            return None
+        n, f = self._n, self.params.frames_per_decision
+        out = Frames(np.empty((f, n, 2)), np.empty((f, n, 2)), np.empty((f, n)), np.empty((f, n)),
+                     np.empty((f, m), dtype=np.int64))
+        buf = self._ffi.from_buffer
+        self._lib.fl_world_advance(self._world, acts, forces, buf("double[]", out.positions),
+                                   buf("double[]", out.velocities), buf("double[]", out.angles),
+                                   buf("double[]", out.angular_velocities), buf("int64_t[]", out.attached))
+        return out
 
 
 # -- the functional face ---------------------------------------------------------------------------------------

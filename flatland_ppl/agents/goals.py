@@ -23,6 +23,7 @@ plan (``planner/hierarchical.py``); C(a) is ``ACTION_COSTS``, charged by the mot
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -56,7 +57,9 @@ class Goal:
         """The goal's success predicate at entity ``positions`` (n, 2)."""
         if self.kind == ON:
             return scene.landmarks[self.landmark].contains(positions[self.entity])
-        gap = np.linalg.norm(np.asarray(positions[self.entity]) - np.asarray(positions[self.target]))
+        # math.dist, not numpy's norm: the same bits on every machine (numpy's may use a fused BLAS dot) and in the
+        # compiled planner (physics/native/search.c)
+        gap = math.dist(positions[self.entity], positions[self.target])
         gap -= scene.entities[self.entity].radius + scene.entities[self.target].radius
         if self.kind == AVOID:
             return bool(gap >= AVOID_GAP)

@@ -3,7 +3,8 @@
 Every user error (a bad file, option or model file: a ``flatland_ppl.errors.FlatlandError``, or a file
 that cannot be opened) is printed on one line and exits with status 2; set ``FLATLAND_DEBUG=1`` to see the
 traceback instead. ``--quiet`` prints nothing but errors. The entry point is where global state is chosen:
-JAX's 64-bit mode (GSPI's physics distances are float64) and matplotlib's Agg backend (figures are files).
+JAX's 64-bit mode (GSPI's physics distances are float64), matplotlib's Agg backend (figures are files) and JAX's
+persistent compilation cache (``compile_cache_dir``: a model's compiled enumeration is reused by the next run).
 Nothing in the package imports this wing.
 """
 
@@ -48,6 +49,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def compile_cache_dir() -> str | None:
+    """Where JAX keeps compiled programs between runs: ``FLATLAND_COMPILE_CACHE`` (``off`` for none), else
+    ``$XDG_CACHE_HOME/flatland/jax`` (``~/.cache/flatland/jax``). Results never depend on it, only start-up time."""
+    chosen = os.environ.get("FLATLAND_COMPILE_CACHE")
+    if chosen is not None:
+        return None if chosen.strip().lower() in ("", "off", "0", "no") else chosen
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "flatland", "jax")
+
+
 def choose_global_state() -> None:
     """What the command line, as the entry point, decides for the whole process."""
     import jax
@@ -55,6 +66,15 @@ def choose_global_state() -> None:
 
     jax.config.update("jax_enable_x64", True)
     matplotlib.use("Agg")
+    cache = compile_cache_dir()
+    if cache is not None:
+        try:
+            os.makedirs(cache, exist_ok=True)
+        except OSError:  # a read-only home: compile every time, as before
+            return
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
 def run_command(args, fn) -> int:
@@ -95,4 +115,4 @@ def main(argv: list[str] | None = None) -> int:
     return run_command(args, args.run)
 
 
-__all__ = ["EXIT_USAGE", "build_parser", "main", "run_command"]
+__all__ = ["EXIT_USAGE", "build_parser", "compile_cache_dir", "main", "run_command"]

@@ -24,6 +24,8 @@ from flatland_ppl.agents.goals import ACTION_COSTS
 from flatland_ppl.errors import SettingsError
 from flatland_ppl.physics import N_ACTIONS, Action, Simulator, WorldState
 
+from . import compiled
+
 
 @dataclass(frozen=True)
 class MCTSConfig:
@@ -61,7 +63,17 @@ class TransitionCache:
         self.root, self.slot, self.strength = root, slot, float(strength)
         self.other_actions = dict(other_actions or {})
         self.paths: dict[tuple[int, ...], tuple[WorldState, list[int], list]] = {}  # (state, actions, positions)
-        self.simulated = 0  # decision steps actually simulated (the rest were shared)
+        self._simulated = 0  # decision steps actually simulated (the rest were shared)
+        self.native = None  # the compiled form of the cache (a physics tree), made by the first compiled search
+
+    @property
+    def simulated(self) -> int:
+        """Decision steps actually simulated for the searches sharing the cache (the rest were shared)."""
+        return self._simulated + (self.native.simulated if self.native is not None else 0)
+
+    @simulated.setter
+    def simulated(self, value: int) -> None:
+        self._simulated = value - (self.native.simulated if self.native is not None else 0)
 
     def matches(self, root: WorldState, slot: int, strength: float, other_actions: dict[int, int] | None) -> bool:
         return (root is self.root and slot == self.slot and float(strength) == self.strength
@@ -103,6 +115,19 @@ def search(sim: Simulator, root: WorldState, slot: int, strength: float, potenti
     if shared is not None and not shared.matches(root, slot, strength, other_actions):
         raise SettingsError("search: the shared TransitionCache was built for another root, agent, strength or "
                          "other agents' actions")
+    if compiled.usable(sim, potential, config):
+        return compiled.search(sim, root, slot, strength, potential, rng_key, config=config,
+                               other_actions=other_actions, shared=shared)
+    return reference_search(sim, root, slot, strength, potential, rng_key, config=config, other_actions=other_actions,
+                            shared=shared)
+
+
+def reference_search(sim: Simulator, root: WorldState, slot: int, strength: float, potential: Callable,
+                     rng_key: np.random.Generator, *, config: MCTSConfig = MCTSConfig(),
+                     other_actions: dict[int, int] | None = None, shared: TransitionCache | None = None
+                     ) -> SearchResult:
+    """:func:`search` in Python: the documented reference of the compiled search (``physics/native/search.c``),
+    which returns the same values bit for bit; also the search for rollouts and for potentials of other kinds."""
     m = len(sim.agent_indices)
     actions_of = [int(Action.NOOP)] * m
     strengths = [1.0] * m
