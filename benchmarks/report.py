@@ -365,6 +365,35 @@ def section_defects(r):
     return rows + [""]
 
 
+def section_speed(r):
+    if not r:
+        return []
+    inf, smc, gen, prof = r["infer_seconds"], r["smc_no_pruning"], r["generator_seconds"], r["tables_profile"]
+    video = 10.0  # decision steps per second of the video
+    g_before, g_after = (sum(gen[k]) / len(gen[k]) for k in ("before", "after"))
+    rows = ["## Compiled inner loop: before and after (issue #16)", "",
+            f"`{r['command']}` on {r['machine']}, {r['workers']} workers; before = commit {r['before']} (the planner "
+            f"in Python), after = {r['after']}; each figure from a fresh process.", "",
+            "| measure | before | after | target |", "|---|---|---|---|",
+            f"| `flatland infer` on the demo, start to last output, cold table cache | {inf['before']:.1f} s | "
+            f"{inf['after_warm_compile_cache']:.1f} s (warm compilation cache); {inf['after_cold_compile_cache']:.1f} s "
+            "(cold) | ≤ 5 s |",
+            f"| online SMC, pruning off, decision steps per second (video: 10) | {smc['before']['steps_per_second']:.1f} "
+            f"({smc['before']['steps_per_second'] / video:.2f}× video) | {smc['after']['steps_per_second']:.1f} "
+            f"({smc['after']['steps_per_second'] / video:.2f}× video) | ≥ 1.5× video |",
+            f"| generator, seconds per 10 s stimulus | {g_before:.1f} | {g_after:.1f} ({g_before / g_after:.1f}× "
+            "faster) | ≥ 3× faster |", "",
+            f"Profile of the new tables (one process, {prof['steps']} decision steps of the demo after the first): "
+            f"{prof['seconds_per_step'] * 1000:.0f} ms per step; the searches simulated "
+            f"{prof['decision_steps_searched']:,} decision steps and the physics predictions at most "
+            f"{prof['decision_steps_predicted_at_most']:,}; pymunk steps this scene in "
+            f"{prof['pymunk_step_seconds'] * 1e6:.2f} µs and a compiled transition (restore, boundary, 6 steps, "
+            f"read-back) takes {prof['transition_seconds'] * 1e6:.1f} µs from Python, so pymunk's stepping is "
+            f"**{prof['physics_share']:.0%}** of the tables' time. The rest is building the objective potentials in "
+            "Python (the symbolic A* plans and the distance fields toward points) and the step's bookkeeping.", ""]
+    return rows
+
+
 def section_kill_resume(r):
     if not r:
         return []
@@ -396,6 +425,7 @@ def main():
     lines += section_calibration(load("calibration_robust.json"))
     lines += section_scene_families(load("scene_families.json"))
     lines += section_fuzz(load("fuzz.json"))
+    lines += section_speed(load("speed.json"))
     lines += section_defects(load("defects.json"))
     lines += section_kill_resume(load("kill_resume.json"))
     (HERE / "RESULTS.md").write_text("\n".join(lines))

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -33,6 +34,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from flatland_ppl.agents.goals import PAPER_GOAL_TYPES, check_goal_types, personal_goals
+from flatland_ppl.agents.planner.compiled import evaluate as potential_values
 from flatland_ppl.agents.planner.hierarchical import PlannerConfig
 from flatland_ppl.agents.planner.mcts import MCTSConfig, TransitionCache, distinct_actions, search
 from flatland_ppl.agents.planner.potentials import Objective, Potential
@@ -184,8 +186,11 @@ def objective_indices(scene: SceneSpec, objs: list[list[Objective]], goal_types=
 
 
 def state_distance(a, b, velocity_weight: float) -> float:
-    return float(np.linalg.norm(a.positions - b.positions) + velocity_weight * np.linalg.norm(a.velocities - b.velocities)
-                 + np.sum(a.attached != b.attached))
+    """|positions| + w |velocities| + attachments that differ: numpy's ``linalg.norm`` as it computes it
+    (``sqrt(x.dot(x))`` of the flattened difference), without its per-call overhead."""
+    dp = (a.positions - b.positions).ravel()
+    dv = (a.velocities - b.velocities).ravel()
+    return float(math.sqrt(dp.dot(dp)) + velocity_weight * math.sqrt(dv.dot(dv)) + np.sum(a.attached != b.attached))
 
 
 def _step_tables(args):
@@ -258,8 +263,8 @@ def _step_tables(args):
         oth_goals = [g for g, want in zip(personal_goals(scene, other, types), needed.other_goals[i]) if want]
         own_r = [potential(me, Objective(g, me)) for g in own_goals]
         oth_r = [potential(other, Objective(g, other)) for g in oth_goals]
-        r0_own = np.array([r(s_t.positions, s_t.attached) for r in own_r])
-        r0_oth = np.array([r(s_t.positions, s_t.attached) for r in oth_r])
+        r0_own = potential_values(own_r, s_t.positions, s_t.attached)
+        r0_oth = potential_values(oth_r, s_t.positions, s_t.attached)
         for x, f in enumerate(settings.strengths):
             shared = TransitionCache(s_t, i, f)  # every objective's search explores the same physics
             for k, obj in enumerate(objs[i]):
@@ -272,8 +277,8 @@ def _step_tables(args):
                 q[~finite] = q[finite].min() - 1.0 if finite.any() else 0.0  # actions the search never tried
                 values[i, x, k] = q
                 end = res.best_state
-                d_own[i, x, k, needed.own_goals[i]] = np.array([r(end.positions, end.attached) for r in own_r]) - r0_own
-                d_other[i, x, k, needed.other_goals[i]] = (np.array([r(end.positions, end.attached) for r in oth_r])
+                d_own[i, x, k, needed.own_goals[i]] = potential_values(own_r, end.positions, end.attached) - r0_own
+                d_other[i, x, k, needed.other_goals[i]] = (potential_values(oth_r, end.positions, end.attached)
                                                            - r0_oth)
     planner_seconds = time.perf_counter() - started - physics_seconds
     observed = (s_next.positions, s_next.velocities, s_next.attached) if keep else None

@@ -114,6 +114,17 @@ def native_potential(pot: P.Potential):
     return p
 
 
+def evaluate(potentials: list, positions: np.ndarray, attached: np.ndarray) -> np.ndarray:
+    """``[phi(positions, attached) for phi in potentials]`` in C (bit for bit ``Potential.__call__``); the Python
+    reference for potentials the C code does not know."""
+    if not native.AVAILABLE or not all(type(p) is P.Potential for p in potentials):
+        return np.array([p(positions, attached) for p in potentials])
+    ffi, lib = native.ffi, native.lib
+    pos = ffi.from_buffer("double[]", np.ascontiguousarray(positions, dtype=np.float64))
+    held = ffi.from_buffer("int64_t[]", np.ascontiguousarray(attached, dtype=np.int64))
+    return np.array([lib.fl_potential(native_potential(p), pos, held) for p in potentials])
+
+
 class PhysicsTree:
     """The compiled :class:`~mcts.TransitionCache`: decision steps from one root for one agent and strength."""
 

@@ -58,14 +58,22 @@ class Geometry:
         self.dmap = distance_map(scene)
         self.landmark_fields = [self.dmap.field_to_box(lm.lower, lm.upper).tolist() for lm in scene.landmarks]
         self.radii = [e.radius for e in scene.entities]
+        self._point_fields: dict = {}
 
     def to_landmark(self, k: int, p) -> float:
         return sample_point(self.dmap, self.landmark_fields[k], p[0], p[1])
 
     def point_field(self, p) -> tuple[list, float]:
-        """A field toward point p and its own value at p (subtracted so the distance at p is 0)."""
-        field = self.dmap.field_to_point(p)
-        return field.tolist(), float(self.dmap.sample(field, [p])[0])
+        """A field toward point p and its own value at p (subtracted so the distance at p is 0); memoised by the
+        point (the potentials of one state ask for the fields toward the same entities' positions)."""
+        key = (float(p[0]), float(p[1]))
+        hit = self._point_fields.get(key)
+        if hit is None:
+            if len(self._point_fields) >= 256:
+                self._point_fields.clear()
+            field = self.dmap.field_to_point(p)
+            hit = self._point_fields[key] = (field.tolist(), float(self.dmap.sample(field, [p])[0]))
+        return hit
 
 
 @lru_cache(maxsize=64)
@@ -207,7 +215,31 @@ def symbolic_facts(scene: SceneSpec, positions, attached) -> frozenset:
     return frozenset(facts)
 
 
+_COSTS: dict = {}  # (scene, positions) -> the memoised cost function of that state (the last few states)
+_COSTS_KEPT = 8
+
+
 def _physical_cost(scene, positions):
+    """The cost function of sub-goals from a state, memoised: every A* of a step shares it (each sub-goal's cost
+    is the same function of the state, so sharing changes no plan, only the time)."""
+    key = (scene, np.asarray(positions, dtype=float).tobytes())
+    cached = _COSTS.get(key)
+    if cached is None:
+        if len(_COSTS) >= _COSTS_KEPT:
+            _COSTS.pop(next(iter(_COSTS)))
+        cached = _COSTS[key] = _new_physical_cost(scene, positions)
+    return cached
+
+
+def _new_physical_cost(scene, positions):
+    """The memoised sub-goal costs of one state; ``cost.successor_costs`` lets A* keep each facts' successors with
+    their costs (the same numbers, looked up once per state instead of once per search)."""
+    cost = _cost_function(scene, positions)
+    cost.successor_costs = {}
+    return cost
+
+
+def _cost_function(scene, positions):
     geo = geometry(scene)
     positions = np.asarray(positions, dtype=float).tolist()  # Python floats: faster, same arithmetic
 

@@ -163,6 +163,9 @@ def astar(problem: Problem, cost: CostFn, *, heuristic: Callable[[frozenset], fl
     expansions = 0
     context = (problem.actor, problem.entities, problem.movable, problem.n_landmarks,
                problem.goal if problem.hinder else None)
+    # a cost function that does not depend on the facts may carry a dict to keep each facts' successors with
+    # their costs in (potentials._physical_cost does: every A* from one state shares it)
+    known = getattr(cost, "successor_costs", None)
     while frontier:
         _, g, _, facts = heapq.heappop(frontier)
         if g > best.get(facts, float("inf")):
@@ -176,8 +179,14 @@ def astar(problem: Problem, cost: CostFn, *, heuristic: Callable[[frozenset], fl
         expansions += 1
         if expansions > max_expansions:
             return None
-        for op, nxt in _successors_cached(problem, context, facts):
-            g2 = g + max(0.0, float(cost(op, facts)))
+        steps = None if known is None else known.get((context, facts))
+        if steps is None:
+            steps = [(op, nxt, max(0.0, float(cost(op, facts)))) for op, nxt in
+                     _successors_cached(problem, context, facts)]
+            if known is not None:
+                known[(context, facts)] = steps
+        for op, nxt, step_cost in steps:
+            g2 = g + step_cost
             if g2 < best.get(nxt, float("inf")):
                 best[nxt] = g2
                 parent[nxt] = (facts, op)

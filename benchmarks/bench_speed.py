@@ -1,0 +1,184 @@
+"""Issue #16's speed figures, before and after in one run on the same machine.
+
+"Before" is the code of commit ca8f0ee (the planner in Python; checked out as a git worktree), "after" this tree
+(the compiled transition and search, JAX's persistent compilation cache). Each measurement runs in a fresh
+subprocess whose ``PYTHONPATH`` points at the tree, with the same virtual environment:
+
+- ``flatland infer`` on the demo stimulus, from the start of the command to the last output written, with a
+  cold table cache (a new output folder); after: with a cold and with a warm compilation cache (each run's working
+  directory is a temporary folder, so that ``PYTHONPATH``, not a checkout in the working directory, decides the code);
+- online SMC with pruning off (1,000 particles, the default planner), decision steps per second of wall time
+  from the first frame read to the last posterior, against the video's 10;
+- the generator: seconds per 10 s stimulus (``generate_one``, the default settings), two stimuli;
+- a profile of the new tables (after only): decision steps simulated, and the share of the tables' time that
+  pymunk's stepping accounts for at its measured rate.
+
+    .venv/bin/python benchmarks/bench_speed.py [--before ca8f0ee] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+DEMO = ROOT / "docs" / "demo" / "stimulus.npz"
+
+
+def run(tree: Path, code: str, env: dict | None = None, timeout: float = 3600) -> dict:
+    """The JSON a snippet prints last, run by the code in ``tree``."""
+    done = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
+                          cwd=tempfile.gettempdir(),
+                          env={**os.environ, "PYTHONPATH": str(tree), "TQDM_DISABLE": "1", **(env or {})},
+                          timeout=timeout)
+    if done.returncode != 0:
+        raise RuntimeError(f"{tree}: {done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def infer_seconds(tree: Path, workers: int, compile_cache: str | None) -> float:
+    out = Path(tempfile.mkdtemp(prefix="flatland_speed_"))
+    env = {"FLATLAND_COMPILE_CACHE": compile_cache or "off"}
+    started = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "flatland_ppl.cli", "infer", str(DEMO), "--out", str(out / "run"),
+                           "--workers", str(workers), "--quiet"], capture_output=True, text=True,
+                          cwd=tempfile.gettempdir(),
+                          env={**os.environ, "PYTHONPATH": str(tree), **env})
+    seconds = time.perf_counter() - started
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr[-2000:])
+    return seconds
+
+
+SMC = """
+import json, time, jax
+jax.config.update("jax_enable_x64", True)
+from flatland_ppl.agents.generator import demo_stimulus
+from flatland_ppl.gspi.model_file import load_model_file
+from flatland_ppl.gspi.online import SMCSettings, run_online, stimulus_frames
+from flatland_ppl.settings import Execution, SearchBudget
+if __name__ == "__main__":
+    stim = demo_stimulus()
+    r = run_online(stim.scene, stim.params, stimulus_frames(stim), load_model_file(None), rng_key=jax.random.PRNGKey(0),
+                   budget=SearchBudget(), execution=Execution(workers={workers}, progress=False),
+                   settings=SMCSettings(particles=1000, prune_margin=None))
+    steps = len(r.step_seconds)
+    print(json.dumps({{"steps": steps, "wall_seconds": r.wall_seconds, "steps_per_second": steps / r.wall_seconds}}))
+"""
+
+GENERATOR = """
+import json, time
+from flatland_ppl.agents.generator import GeneratorConfig, generate_one
+seconds = []
+for i in range(2):
+    t = time.perf_counter()
+    generate_one(i, 2026, GeneratorConfig())
+    seconds.append(time.perf_counter() - t)
+print(json.dumps({"seconds": seconds}))
+"""
+
+PROFILE = """
+import json, time
+import numpy as np
+import pymunk
+from flatland_ppl.agents.generator import demo_stimulus
+from flatland_ppl.agents.planner import compiled
+from flatland_ppl.gspi.prepare import prepare
+from flatland_ppl.gspi.tables import _step_tables
+from flatland_ppl.physics import DEFAULT_PARAMS, native
+from flatland_ppl.physics.world import Simulator
+
+trees = []
+original = compiled.PhysicsTree.__init__
+def counting(self, *args, **kwargs):
+    original(self, *args, **kwargs)
+    trees.append(self)
+compiled.PhysicsTree.__init__ = counting
+stim = demo_stimulus()
+settings = prepare(stim.scene, None).tables
+_step_tables((stim, 0, settings))  # the distance grid and imports, once
+trees.clear()
+steps = range(1, stim.n_decisions)
+t = time.perf_counter()
+for s in steps:
+    _step_tables((stim, s, settings))
+seconds = time.perf_counter() - t
+searched = sum(tr.simulated for tr in trees)  # decision steps the searches simulated (shared between objectives)
+F = len(settings.strengths)
+predicted = len(steps) * F * F * 12 * 12  # the physics predictions: at most every action pair at every strength pair
+# pymunk's own stepping rate on this scene (one decision step = steps_per_frame * frames_per_decision steps)
+sim = Simulator(stim.scene)
+sim.restore(stim.decision_state(0))
+n = 20000
+t = time.perf_counter()
+for _ in range(n):
+    pymunk._chipmunk.lib.cpSpaceStep(sim._cspace, DEFAULT_PARAMS.dt)
+step_seconds = (time.perf_counter() - t) / n
+per_decision = DEFAULT_PARAMS.steps_per_frame * DEFAULT_PARAMS.frames_per_decision
+# one compiled transition (restore + boundary + 6 steps + read back), timed on its own
+state = stim.decision_state(10)
+t = time.perf_counter()
+for _ in range(5000):
+    sim.restore(state); sim.advance([0, 0], [20.0, 20.0]); sim.snapshot()
+transition_seconds = (time.perf_counter() - t) / 5000
+physics = (searched + predicted) * per_decision * step_seconds
+print(json.dumps({"steps": len(steps), "seconds": seconds, "seconds_per_step": seconds / len(steps),
+                  "decision_steps_searched": searched, "decision_steps_predicted_at_most": predicted,
+                  "pymunk_step_seconds": step_seconds, "transition_seconds": transition_seconds,
+                  "physics_share": physics / seconds, "compiled": native.AVAILABLE}))
+"""
+
+
+def worktree(commit: str) -> Path:
+    path = Path(tempfile.gettempdir()) / f"flatland_before_{commit[:12]}"
+    if not path.exists():
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), commit], check=True,
+                       capture_output=True)
+    return path
+
+
+def main(argv=None):
+    sys.path.insert(0, str(HERE))
+    from results_io import save_result
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--before", default="ca8f0ee", help="the commit before the change (default ca8f0ee)")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args(argv)
+    before, after = worktree(args.before), ROOT
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True).stdout.strip()
+    result = {"command": "benchmarks/bench_speed.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+              "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+              "before": args.before, "after": commit, "workers": args.workers}
+    cache = tempfile.mkdtemp(prefix="flatland_jax_cache_")
+    print("flatland infer ...", flush=True)
+    result["infer_seconds"] = {"before": infer_seconds(before, args.workers, None),
+                               "after_cold_compile_cache": infer_seconds(after, args.workers, cache),
+                               "after_warm_compile_cache": infer_seconds(after, args.workers, cache)}
+    print(result["infer_seconds"], flush=True)
+    print("online SMC, pruning off ...", flush=True)
+    result["smc_no_pruning"] = {name: run(tree, SMC.format(workers=args.workers))
+                                for name, tree in (("before", before), ("after", after))}
+    print(result["smc_no_pruning"], flush=True)
+    print("generator ...", flush=True)
+    result["generator_seconds"] = {name: run(tree, GENERATOR)["seconds"] for name, tree in (("before", before),
+                                                                                            ("after", after))}
+    print(result["generator_seconds"], flush=True)
+    print("profile of the tables ...", flush=True)
+    result["tables_profile"] = run(after, PROFILE)
+    print(result["tables_profile"], flush=True)
+    print(f"wrote {save_result('speed', result)}")
+
+
+if __name__ == "__main__":
+    main()
