@@ -425,9 +425,9 @@ def main():
     lines += section_calibration(load("calibration_robust.json"))
     lines += section_scene_families(load("scene_families.json"))
     lines += section_fuzz(load("fuzz.json"))
-    lines += section_speed(load("speed.json"))
     lines += section_defects(load("defects.json"))
     lines += section_kill_resume(load("kill_resume.json"))
+    lines += section_speed(load("speed.json"))
     (HERE / "RESULTS.md").write_text("\n".join(lines))
     print(f"wrote {HERE / 'RESULTS.md'}")
 
