@@ -126,3 +126,15 @@ def test_bad_input_one_line_exit_2(tmp_path, args, message):
 def test_argparse_errors_exit_2():
     out = run_cli("simulate", "--out", "x", "--duration", "-1")
     assert out.returncode == 2 and "must be positive" in out.stderr
+
+
+def test_the_compilation_cache_folder_follows_the_environment(monkeypatch, tmp_path):
+    from flatland_ppl.cli import compile_cache_dir
+
+    monkeypatch.delenv("FLATLAND_COMPILE_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert compile_cache_dir() == str(tmp_path / "flatland" / "jax")
+    monkeypatch.setenv("FLATLAND_COMPILE_CACHE", "off")
+    assert compile_cache_dir() is None
+    monkeypatch.setenv("FLATLAND_COMPILE_CACHE", str(tmp_path / "mine"))
+    assert compile_cache_dir() == str(tmp_path / "mine")

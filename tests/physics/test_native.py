@@ -78,3 +78,20 @@ def test_bad_actions_are_refused_as_before():
         sim.advance([0, 12], [20.0, 20.0])
     with pytest.raises(SettingsError, match="expected 2 actions and 2 strengths"):
         sim.advance([0], [20.0, 20.0])
+
+
+def test_without_the_extension_the_reference_runs_with_a_warning(monkeypatch):
+    from flatland_ppl.agents.planner import compiled
+
+    monkeypatch.setattr(native, "AVAILABLE", False)
+    monkeypatch.setattr(native, "_WARNED", False)
+    with pytest.warns(RuntimeWarning, match="compiled transition is not built"):
+        slow = Simulator(default_scene())
+    assert slow._world is None and not compiled.usable(slow, None, None)
+    state = reset(default_scene())
+    ref = ReferenceSimulator(default_scene())
+    for sim in (slow, ref):
+        sim.restore(state)
+        sim.advance([0, 4], [20.0, 30.0])
+    assert same_state(slow.snapshot(), ref.snapshot())
+
