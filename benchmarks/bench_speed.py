@@ -138,25 +138,16 @@ print(json.dumps({"steps": len(steps), "seconds": seconds, "seconds_per_step": s
 """
 
 
-def worktree(commit: str) -> Path:
-    path = Path(tempfile.gettempdir()) / f"flatland_before_{commit[:12]}"
-    if not path.exists():
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), commit], check=True,
-                       capture_output=True)
-    return path
-
-
 def main(argv=None):
     sys.path.insert(0, str(HERE))
-    from results_io import save_result
+    from results_io import head_commit, save_result, worktree
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--before", default="ca8f0ee", help="the commit before the change (default ca8f0ee)")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
     before, after = worktree(args.before), ROOT
-    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True).stdout.strip()
+    commit = head_commit()
     result = {"command": "benchmarks/bench_speed.py " + " ".join(argv if argv is not None else sys.argv[1:]),
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
               "before": args.before, "after": commit, "workers": args.workers}

@@ -382,27 +382,18 @@ def run_case(case: Case, tree: Path, folder: Path) -> tuple[str, str]:
     return classify(done.returncode, done.stderr, word), last[:300]
 
 
-def worktree(commit: str) -> Path:
-    path = Path(tempfile.gettempdir()) / f"flatland_before_{commit[:12]}"
-    if not path.exists():
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), commit], check=True,
-                       capture_output=True)
-    return path
-
-
 def main(argv=None):
     from tqdm import tqdm
 
     sys.path.insert(0, str(HERE))
-    from results_io import save_result
+    from results_io import head_commit, save_result, worktree
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--before", default="06d5abd", help="the commit before the fixes (default 06d5abd)")
     args = parser.parse_args(argv)
     started = time.perf_counter()
     before = worktree(args.before)
-    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True).stdout.strip()
+    commit = head_commit()
     rows = []
     with tempfile.TemporaryDirectory(prefix="flatland_defects_") as tmp:
         for k, case in enumerate(tqdm(CASES, desc="defects")):

@@ -322,9 +322,6 @@ class Simulator(ReferenceSimulator):
             self._world = None
             self._lib.fl_world_free(world)  # removes its joints from the space, which is still alive here
 
-    def _buffer(self, arr: np.ndarray, ctype: str):
-        return self._ffi.from_buffer(ctype, arr)
-
     def restore(self, state: WorldState) -> None:
         if self._world is None:
             return super().restore(state)
