@@ -10,6 +10,7 @@ import json
 import os
 import platform
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -22,11 +23,13 @@ from flatland_ppl.gspi.tables import compute_tables
 from flatland_ppl.inference import enumerate_model
 from flatland_ppl.settings import Execution, SearchBudget
 
+ROOT = Path(__file__).resolve().parent.parent
+
 
 def main(args):
     stim = demo_stimulus()
-    prepared = prepare(stim.scene, None, budget=SearchBudget(simulations=args.simulations, depth=args.depth,
-                                                             stride=args.stride))
+    prepared = prepare(stim.scene, ROOT / args.model, budget=SearchBudget(simulations=args.simulations,
+                                                                          depth=args.depth, stride=args.stride))
     mf = prepared.model
     t0 = time.perf_counter()
     tables = compute_tables(stim, prepared.tables, Execution(workers=args.workers, progress=False))
@@ -57,8 +60,9 @@ def main(args):
         "settings": {"simulations": args.simulations, "depth": args.depth, "stride": args.stride,
                      "workers": args.workers, "strengths": mf.strengths, "alphas": mf.alphas},
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        "model": args.model,
         "command": f"benchmarks/bench_gspi.py --workers {args.workers} --simulations {args.simulations} "
-                   f"--depth {args.depth} --stride {args.stride}",
+                   f"--depth {args.depth} --stride {args.stride} --model {args.model}",
     }
     save_result("gspi_speed", out)
     print(json.dumps(out, indent=1))
@@ -72,4 +76,7 @@ if __name__ == "__main__":
     parser.add_argument("--depth", type=int, default=4)
     parser.add_argument("--stride", type=int, default=1)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--model", default="models/gspi.py",
+                        help="model file, relative to the repository (default: the paper's, whose fixed observer "
+                             "the contraction timed here assumes)")
     main(parser.parse_args())

@@ -195,6 +195,16 @@ class ReferenceSimulator:
         self._joints[agent_slot] = joint
         self._attached[agent_slot] = target
 
+    def predict(self, state: WorldState, actions: np.ndarray, strengths: np.ndarray) -> WorldState:
+        """One decision step from ``state`` for each row of ``actions`` and ``strengths`` (k, m): the k next
+        states, stacked on a leading axis (``positions`` (k, n, 2), ...)."""
+        out = []
+        for acts, forces in zip(np.asarray(actions).tolist(), np.asarray(strengths, dtype=float).tolist()):
+            self.restore(state)
+            self.advance(acts, forces)
+            out.append(self.snapshot())
+        return WorldState(*(np.stack([o[f] for o in out]) for f in range(5)))
+
     # -- dynamics ---------------------------------------------------------------------------------------------
 
     def _carried(self, agent_slot: int) -> list[tuple[int, float]]:
@@ -374,6 +384,27 @@ class Simulator(ReferenceSimulator):
         if self._world is None:
             return super().grab_target(agent_slot)
         return int(self._lib.fl_world_grab_target(self._world, agent_slot))
+
+    def predict(self, state: WorldState, actions: np.ndarray, strengths: np.ndarray) -> WorldState:
+        if self._world is None:
+            return super().predict(state, actions, strengths)
+        acts = np.ascontiguousarray(actions, dtype=np.int64)
+        forces = np.ascontiguousarray(strengths, dtype=np.float64)
+        k, m, n = len(acts), self._m, self._n
+        if acts.shape != (k, m) or forces.shape != (k, m):
+            raise SettingsError(f"predict: expected actions and strengths of shape (k, {m}), got {acts.shape} and "
+                                f"{forces.shape}")
+        if k and (acts.min() < 0 or acts.max() >= N_ACTIONS):
+            raise SettingsError(f"predict: actions must be in 0..{N_ACTIONS - 1}")
+        buf = self._ffi.from_buffer
+        inputs = [np.ascontiguousarray(a, dtype=np.float64) for a in state[:4]]
+        held = np.ascontiguousarray(state.attached, dtype=np.int64)
+        out = WorldState(np.empty((k, n, 2)), np.empty((k, n, 2)), np.empty((k, n)), np.empty((k, n)),
+                         np.empty((k, m), dtype=np.int64))
+        self._lib.fl_world_predict(self._world, *(buf("double[]", a) for a in inputs), buf("int64_t[]", held), k,
+                                   buf("int64_t[]", acts), buf("double[]", forces),
+                                   *(buf("double[]", a) for a in out[:4]), buf("int64_t[]", out.attached))
+        return out
 
     def advance(self, actions: Sequence[int], strengths: Sequence[float], *, record: bool = False) -> Frames | None:
         if self._world is None:

@@ -220,6 +220,12 @@ def _step_tables(args):
         n, m = len(scene.entities), len(agents)
         pred = (np.zeros((N_ACTIONS, N_ACTIONS, F, F, n, 2)), np.zeros((N_ACTIONS, N_ACTIONS, F, F, n, 2)),
                 np.full((N_ACTIONS, N_ACTIONS, F, F, m), -1, dtype=np.int64))
+    combos = [(x, y, ai, aj) for x in range(F) for y in range(F) if needed.pairs[x, y]
+              for ai in reps[0][0] for aj in reps[1][0]]
+    strengths = settings.strengths
+    predicted = sim.predict(s_t, [(ai, aj) for _, _, ai, aj in combos],
+                            [(strengths[x], strengths[y]) for x, y, _, _ in combos]) if combos else None
+    row = {c: k for k, c in enumerate(combos)}
     for x, fi in enumerate(settings.strengths):
         for y, fj in enumerate(settings.strengths):
             if not needed.pairs[x, y]:
@@ -227,9 +233,8 @@ def _step_tables(args):
             cache = {}
             for ai in reps[0][0]:
                 for aj in reps[1][0]:
-                    sim.restore(s_t)
-                    sim.advance([ai, aj], [fi, fj])
-                    snap = sim.snapshot()
+                    k = row[x, y, ai, aj]
+                    snap = WorldState(*(field[k] for field in predicted))
                     cache[ai, aj] = state_distance(snap, s_next, settings.velocity_weight), snap
             for a in range(N_ACTIONS):
                 for b in range(N_ACTIONS):

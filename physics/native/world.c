@@ -345,3 +345,18 @@ void fl_world_advance(fl_world *w, const int64_t *actions, const double *strengt
         }
     }
 }
+
+/* One decision step from the same state for each of k action/strength combinations (the inverse planner's
+ * physics predictions): for c in 0..k-1, restore the state, advance actions[c*m..] with strengths[c*m..], read the
+ * result into row c of the outputs ((k, n, 2), (k, n, 2), (k, n), (k, n), (k, m)). */
+void fl_world_predict(fl_world *w, const double *pos, const double *vel, const double *ang, const double *angvel,
+                      const int64_t *attached, int k, const int64_t *actions, const double *strengths, double *o_pos,
+                      double *o_vel, double *o_ang, double *o_angvel, int64_t *o_att) {
+    int n = w->n, m = w->m;
+    for (int c = 0; c < k; c++) {
+        fl_world_restore(w, pos, vel, ang, angvel, attached);
+        fl_world_advance(w, actions + (size_t)c * m, strengths + (size_t)c * m, NULL, NULL, NULL, NULL, NULL);
+        fl_world_read(w, o_pos + (size_t)c * n * 2, o_vel + (size_t)c * n * 2, o_ang + (size_t)c * n,
+                      o_angvel + (size_t)c * n, o_att + (size_t)c * m);
+    }
+}

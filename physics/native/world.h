@@ -49,3 +49,6 @@ void fl_world_attached(const fl_world *w, int64_t *attached);
 int fl_world_grab_target(fl_world *w, int k);
 void fl_world_advance(fl_world *w, const int64_t *actions, const double *strengths, double *f_pos, double *f_vel,
                       double *f_ang, double *f_angvel, int64_t *f_att);
+void fl_world_predict(fl_world *w, const double *pos, const double *vel, const double *ang, const double *angvel,
+                      const int64_t *attached, int k, const int64_t *actions, const double *strengths, double *o_pos,
+                      double *o_vel, double *o_ang, double *o_angvel, int64_t *o_att);

@@ -95,3 +95,17 @@ def test_without_the_extension_the_reference_runs_with_a_warning(monkeypatch):
         sim.advance([0, 4], [20.0, 30.0])
     assert same_state(slow.snapshot(), ref.snapshot())
 
+
+
+def test_batched_predictions_are_the_reference_transitions():
+    scene = make_scene(sorted(LAYOUTS)[1], [(3.0, 3.0), (5.3, 3.0), (3.0, 5.4)], [1.0, 1.0, 1.2])
+    state = reset(scene)
+    actions = [(a, b) for a in range(N_ACTIONS) for b in (0, 8, 10, 11)]
+    strengths = [(20.0 + a, 45.0 - b) for a, b in actions]
+    fast = Simulator(scene).predict(state, actions, strengths)
+    ref = ReferenceSimulator(scene).predict(state, actions, strengths)
+    assert same_state(fast, ref) and fast.positions.shape == (len(actions), 3, 2)
+    from flatland_ppl.errors import SettingsError
+
+    with pytest.raises(SettingsError, match="actions must be in 0..11"):
+        Simulator(scene).predict(state, [(0, 12)], [(20.0, 20.0)])
