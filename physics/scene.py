@@ -14,7 +14,7 @@ import numpy as np
 
 from flatland_ppl.errors import SceneError
 
-from .validation import MAX_ENTITIES
+from .validation import MAX_ENTITIES, check_position
 
 ENTITY_KINDS = ("agent", "object")
 
@@ -116,33 +116,6 @@ class SceneSpec:
             for e, p, v in zip(self.entities, positions, velocities)
         )
         return replace(self, entities=ents)
-
-
-def segment_distance(point, start, end) -> float:
-    """Euclidean distance from ``point`` to the segment ``start``-``end``."""
-    p, a, b = (np.asarray(x, dtype=float) for x in (point, start, end))
-    ab = b - a
-    denom = float(ab @ ab)
-    t = 0.0 if denom == 0 else float(np.clip((p - a) @ ab / denom, 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + t * ab)))
-
-
-def check_position(scene: SceneSpec, index: int, position, *, where: str, tolerance: float = 1e-6) -> None:
-    """Raise SceneError if entity ``index`` at ``position`` is outside the room or inside a wall."""
-    ent = scene.entities[index]
-    x, y = (float(v) for v in position)
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise SceneError(f"{where}: entity {ent.name!r} has a non-finite position ({x}, {y})")
-    r = ent.radius
-    reach = max(r - x, x - (scene.width - r), r - y, y - (scene.height - r))
-    if reach > tolerance:
-        raise SceneError(f"{where}: entity {ent.name!r} at ({x:.3f}, {y:.3f}) is outside the "
-                         f"{scene.width:g}x{scene.height:g} room by {reach:.3f} (allowed {tolerance:g})")
-    for k, wall in enumerate(scene.walls):
-        depth = r + scene.wall_radius - 0.05 - segment_distance((x, y), wall.start, wall.end)
-        if depth > tolerance:
-            raise SceneError(f"{where}: entity {ent.name!r} at ({x:.3f}, {y:.3f}) is inside wall {k} by "
-                             f"{depth:.3f} (allowed {tolerance:g})")
 
 
 MAX_SCENE_ENTITIES = MAX_ENTITIES  # the overlap check is quadratic; 64 is far more than any Flatland scene has

@@ -123,11 +123,37 @@ def _segment_distances(points: np.ndarray, start, end) -> np.ndarray:
     return np.linalg.norm(points - (a + t[..., None] * ab), axis=-1)
 
 
+def segment_distance(point, start, end) -> float:
+    """Euclidean distance from ``point`` to the segment ``start``-``end``."""
+    p, a, b = (np.asarray(x, dtype=float) for x in (point, start, end))
+    ab = b - a
+    denom = float(ab @ ab)
+    t = 0.0 if denom == 0 else float(np.clip((p - a) @ ab / denom, 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def check_position(scene, index: int, position, *, where: str, tolerance: float = 1e-6) -> None:
+    """Raise SceneError if entity ``index`` of ``scene`` (a SceneSpec) at ``position`` is outside the room or inside
+    a wall."""
+    ent = scene.entities[index]
+    x, y = (float(v) for v in position)
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise SceneError(f"{where}: entity {ent.name!r} has a non-finite position ({x}, {y})")
+    r = ent.radius
+    reach = max(r - x, x - (scene.width - r), r - y, y - (scene.height - r))
+    if reach > tolerance:
+        raise SceneError(f"{where}: entity {ent.name!r} at ({x:.3f}, {y:.3f}) is outside the "
+                         f"{scene.width:g}x{scene.height:g} room by {reach:.3f} (allowed {tolerance:g})")
+    for k, wall in enumerate(scene.walls):
+        depth = r + scene.wall_radius - 0.05 - segment_distance((x, y), wall.start, wall.end)
+        if depth > tolerance:
+            raise SceneError(f"{where}: entity {ent.name!r} at ({x:.3f}, {y:.3f}) is inside wall {k} by "
+                             f"{depth:.3f} (allowed {tolerance:g})")
+
+
 def check_positions(where: str, scene, positions: np.ndarray, error: type[Exception], *,
                     tolerance: float = POSITION_TOLERANCE, first_frame: int = 0, frame_label=None) -> None:
     """Every entity in every frame (F, n, 2) inside the room and clear of walls, within ``tolerance``."""
-    from .scene import check_position  # scene imports this module's limits
-
     loose = tolerance + 1e-9
     radii = np.array([e.radius for e in scene.entities])
     x, y = positions[..., 0], positions[..., 1]
@@ -216,5 +242,5 @@ def _check_motion(where, scene, positions, velocities, attached, error, previous
 __all__ = [
     "MAX_ARRAY_BYTES", "MAX_ENTITIES", "MAX_FRAMES", "MAX_HOLD_GAP", "MAX_JSON_DEPTH", "MAX_JUMP",
     "MAX_MAGNITUDE", "MAX_META_BYTES", "MAX_SPEED", "MIN_CENTRE_FRACTION", "POSITION_TOLERANCE",
-    "check_motion", "check_positions", "is_finite_number", "is_number", "json_depth_ok", "parse_json",
+    "check_motion", "check_position", "check_positions", "segment_distance", "is_finite_number", "is_number", "json_depth_ok", "parse_json",
 ]

@@ -27,8 +27,8 @@ import numpy as np
 
 from flatland_ppl.errors import SceneError, SettingsError
 from flatland_ppl.physics import Frames, PhysicsParams, SceneSpec
-from flatland_ppl.physics.scene import check_position
 from flatland_ppl.physics.stimulus import POSITION_TOLERANCE
+from flatland_ppl.physics.validation import check_position
 
 
 @dataclass(frozen=True)

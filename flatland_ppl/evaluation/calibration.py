@@ -243,8 +243,8 @@ def observed_step(scene, observer, velocity_weight: float, strengths):
     from flatland_ppl.errors import SceneError
     from flatland_ppl.gspi.contraction import NOOP, sample_kernel_noise
     from flatland_ppl.physics import DEFAULT_PARAMS, Simulator
-    from flatland_ppl.physics.scene import check_position
     from flatland_ppl.physics.stimulus import POSITION_TOLERANCE
+    from flatland_ppl.physics.validation import check_position
     from flatland_ppl.physics.world import frozen_state
 
     n, scale = len(scene.entities), float(observer.force_scale)

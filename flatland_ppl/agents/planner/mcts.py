@@ -116,8 +116,8 @@ def search(sim: Simulator, root: WorldState, slot: int, strength: float, potenti
         raise SettingsError("search: the shared TransitionCache was built for another root, agent, strength or "
                          "other agents' actions")
     if compiled.usable(sim, potential, config):
-        return compiled.search(sim, root, slot, strength, potential, rng_key, config=config,
-                               other_actions=other_actions, shared=shared)
+        return SearchResult(*compiled.search(sim, root, slot, strength, potential, rng_key, config=config,
+                                             other_actions=other_actions, shared=shared))
     return reference_search(sim, root, slot, strength, potential, rng_key, config=config, other_actions=other_actions,
                             shared=shared)
 
