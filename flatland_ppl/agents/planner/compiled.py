@@ -55,9 +55,19 @@ def native_geometry(geo: P.Geometry):
     return g
 
 
+_FIELDS: dict = {}  # id(field list) -> (the list, its array, the pointer): the potentials of a state share fields
+
+
 def _field(field) -> tuple:
-    arr = np.ascontiguousarray(np.asarray(field, dtype=np.float64))
-    return arr, native.ffi.from_buffer("double[]", arr)
+    """A field (the geometry's list of rows) as a C array, converted once per field object (the entry keeps the
+    list alive, so its id is not reused while cached)."""
+    hit = _FIELDS.get(id(field))
+    if hit is None:
+        if len(_FIELDS) >= 512:
+            _FIELDS.clear()
+        arr = np.ascontiguousarray(np.asarray(field, dtype=np.float64))
+        hit = _FIELDS[id(field)] = (field, arr, native.ffi.from_buffer("double[]", arr))
+    return hit[1:]
 
 
 def native_potential(pot: P.Potential):
@@ -148,10 +158,9 @@ class PhysicsTree:
         return int(native.lib.fl_ptree_simulated(self.tree))
 
 
-def search(sim, root, slot, strength, potential, rng_key, *, config, other_actions=None, shared=None):
-    """:func:`mcts.search` in C (the same arguments and result)."""
-    from .mcts import SearchResult
-
+def search(sim, root, slot, strength, potential, rng_key, *, config, other_actions=None, shared=None) -> tuple:
+    """:func:`mcts.search` in C (the same arguments): the fields of its ``SearchResult`` (q, visits, best state,
+    depth, transitions)."""
     ffi, lib = native.ffi, native.lib
     tree = shared.native if shared is not None else None
     if tree is None or tree.sim is not sim or tree.depth != config.depth:
@@ -172,5 +181,4 @@ def search(sim, root, slot, strength, potential, rng_key, *, config, other_actio
     state = best[:4] + (best[4][:m],)
     for arr in state:
         arr.setflags(write=False)
-    return SearchResult(q=q, visits=visits, best_state=WorldState(*state), depth=int(depth[0]),
-                        n_transitions=int(transitions[0]))
+    return q, visits, WorldState(*state), int(depth[0]), int(transitions[0])
