@@ -2,8 +2,9 @@
 
 Writes into ``--out``: ``posterior.nc`` (an ArviZ DataTree), ``summary.json`` (schema
 ``flatland-gspi-summary/1``), ``posterior.png`` (goal labels, relationship, strength), ``timeline.png``
-(goal posterior over time under the video's key frames), the method's own figures and ``cache/`` (the
-likelihood tables, reused on a second run); see ``flatland_ppl.results.outputs``.
+(goal posterior over time under the video's key frames), the method's own figures, ``view.html`` (the results
+viewer, ``flatland_ppl.results.viewer``; not with ``--no-view``) and ``cache/`` (the likelihood tables, reused on
+a second run); see ``flatland_ppl.results.outputs``.
 
 A model file is Python that runs with your rights: use only model files you trust.
 """
@@ -54,6 +55,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--draws", type=positive(int), default=2000, help="posterior draws for ArviZ (enumeration; SMC and importance sampling give as many as their "
                              "weights' effective sample size)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the planner queries, the SMC and the draws")
+    parser.add_argument("--no-view", action="store_true",
+                        help="do not write view.html (the results viewer: one self-contained page with the video "
+                             "and the goal posterior over time; 'flatland view' writes it later)")
     add_workers(parser)
     add_quiet(parser)
     add_observer_flags(parser)
@@ -88,6 +92,16 @@ def _say_wrote(out: Path, names) -> None:
     print(f"wrote {', '.join(str(out / name) for name in names)}")
 
 
+def _with_view(args, names) -> list:
+    """``names``, and view.html (the results viewer) written from the files just written, unless --no-view."""
+    if args.no_view:
+        return list(names)
+    from flatland_ppl.results.viewer import VIEW_NAME, write_viewer
+
+    write_viewer(args.out, stimulus=args.stimulus)
+    return [*names, VIEW_NAME]
+
+
 def cmd_infer_continuous(args, mf) -> int:
     """``flatland infer --method is|smc`` with a continuous-strength model file (STRENGTH_RANGE)."""
 
@@ -112,7 +126,7 @@ def cmd_infer_continuous(args, mf) -> int:
     print("\n".join(plain_language_continuous(summary)))
     for note in summary.weight_warnings:
         print(f"warning: {args.method}: {note}", file=sys.stderr)
-    _say_wrote(args.out, names)
+    _say_wrote(args.out, _with_view(args, names))
     return 0
 
 
@@ -169,7 +183,7 @@ def cmd_infer_smc(args, mf) -> int:
           f"of the planner queries computed online")
     if offline is not None:
         print(f"log evidence: SMC {float(smc.log_evidence[-1]):.2f}, exact {offline.log_evidence:.2f}")
-    _say_wrote(args.out, names)
+    _say_wrote(args.out, _with_view(args, names))
     return 0
 
 
@@ -205,7 +219,7 @@ def cmd_infer(args) -> int:
                                       stimulus_path=args.stimulus)
     print(readable_table(dt))
     print("\n".join(plain_language(summary)))
-    _say_wrote(args.out, written)
+    _say_wrote(args.out, _with_view(args, written))
     return 0
 
 
