@@ -5,9 +5,9 @@
 2. trains Cue-1, Cue-2 and Cue-3 on the training stimuli only (``flatland train-cues``);
 3. runs ``flatland evaluate`` (GSPI and the cue models on the test stimuli, each result written as it
    finishes; a rerun reuses them and the cached likelihood tables of the accuracy benchmark);
-4. makes the SYNTHETIC human-response file from GSPI's judgements with the simulated observers
-   (``examples/synthetic_humans.py``) and evaluates again with ``--humans`` (to exercise that path; those
-   are not people);
+4. makes the SYNTHETIC response file from GSPI's judgements with the simulated observers
+   (``examples/synthetic_humans.py``; not people, and their correlation with GSPI is circular) and evaluates
+   again with ``--humans`` (to exercise that path), so Table 1 and the figures call them "synthetic observers";
 5. copies Table 1, the Figure-3 scatter plots and the entropy comparison to ``docs/results/`` and writes
    ``benchmarks/results/paper_comparison.json``.
 

@@ -181,7 +181,9 @@ def section_continuous(r):
 def section_paper(r):
     if not r:
         return []
-    names = {"gspi": "GSPI", "cue1": "Cue-1", "cue2": "Cue-2", "cue3": "Cue-3", "humans": "synthetic humans"}
+    synthetic = bool((r.get("humans") or {}).get("synthetic", True))  # the shipped responses are simulated
+    who = "synthetic observers" if synthetic else "humans"
+    names = {"gspi": "GSPI", "cue1": "Cue-1", "cue2": "Cue-2", "cue3": "Cue-3", "humans": who}
     p = r["paper_humans_vs_ground_truth"]
     rows = ["## The paper's comparison: GSPI against cue-based models (issue #6)", "",
             f"`{r['command']}` on {r['machine']}; {r['n_test']} held-out test stimuli, cue models trained on "
@@ -195,9 +197,14 @@ def section_paper(r):
                     f"{fmt(row['strength_accuracy'])} |")
     rows.append(f"| paper: humans vs ground truth | {p['goal']} | {p['relation']} | {p['strength']} | | | |")
     if r.get("against_humans"):
-        rows += ["", f"Against the **synthetic** responses of `{r['humans']['file']}` (simulated observers made "
-                 "from GSPI's own judgements: this exercises the human-data path, it is not evidence about people):",
-                 "", "| against synthetic humans | goal r | relation r | strength r |", "|---|---|---|---|"]
+        if synthetic:
+            rows += ["", f"Against the **synthetic** responses of `{r['humans']['file']}`: simulated observers made "
+                     "from GSPI's own judgements, not people. They exercise the response-file path of `flatland "
+                     "evaluate --humans`; GSPI's correlation with them is circular, and none of it is evidence about "
+                     "people:"]
+        else:
+            rows += ["", f"Against the human responses of `{r['humans']['file']}`:"]
+        rows += ["", f"| against {who} | goal r | relation r | strength r |", "|---|---|---|---|"]
         for key, row in r["against_humans"].items():
             rows.append(f"| {names.get(key, key)} | {fmt(row['goal'])} | {fmt(row['relation'])} | "
                         f"{fmt(row['strength'])} |")

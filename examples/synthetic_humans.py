@@ -1,9 +1,12 @@
-"""Make a SYNTHETIC human-response file from GSPI judgements, with the project's simulated observers.
+"""Make a SYNTHETIC response file from GSPI judgements, with the project's simulated observers (not people).
 
 The simulated observers are not people: each one answers every stimulus by sampling from a GSPI judgement
-made noisier (tempered by --temperature, mixed with uniform at rate --lapse; ``flatland_ppl.evaluation.humans``). The
-file exercises ``flatland evaluate --humans`` end to end; correlations with it test the pipeline, not the
-theory, and GSPI is of course favoured. The shipped ``examples/data/synthetic_humans.csv`` is made by
+made noisier (tempered by --temperature, mixed with uniform at rate --lapse), each answer drawn on condition that
+it does not contradict itself (``simulate_observers`` in ``flatland_ppl.evaluation.humans``). The file, in the
+format of human responses, exercises ``flatland evaluate --humans`` end to end; correlations with it test the
+pipeline, not the theory, and GSPI's are circular. The comment line it starts with names the GSPI folder
+relative to the repository (or by its last two parts, outside it), never as a path of the machine that made it.
+The shipped ``examples/data/synthetic_humans.csv`` is made by
 
     .venv/bin/python examples/synthetic_humans.py --gspi benchmarks/work/evaluation/gspi \
         --out examples/data/synthetic_humans.csv
@@ -18,6 +21,17 @@ from pathlib import Path
 from flatland_ppl.evaluation.humans import load_human_csv, simulate_observers, write_human_csv
 from flatland_ppl.evaluation.targets import Judgement
 
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def shown(folder) -> str:
+    """``folder`` as the file's comment names it: relative to the repository, or its last two parts outside it."""
+    path = Path(folder).resolve()
+    try:
+        return path.relative_to(ROOT).as_posix()
+    except ValueError:
+        return "/".join(path.parts[-2:]) if path.parent.name else path.name
+
 
 def main(args):
     files = sorted(Path(args.gspi).glob("stim_*.json"))
@@ -27,11 +41,12 @@ def main(args):
     rows = simulate_observers(judgements, n_subjects=args.subjects, seed=args.seed, temperature=args.temperature,
                               lapse=args.lapse)
     comment = (f"simulated observers (not people): {args.subjects} subjects sampling GSPI judgements from "
-               f"{args.gspi} with temperature {args.temperature} and lapse {args.lapse}, seed {args.seed}; made by "
+               f"{shown(args.gspi)} with temperature {args.temperature} and lapse {args.lapse}, seed {args.seed}, "
+               "each answer drawn on condition that it does not contradict itself; made by "
                "examples/synthetic_humans.py")
     path = write_human_csv(args.out, rows, comment=comment)
     responses = load_human_csv(path)
-    print(f"wrote {path}: {len(responses.stimuli)} stimuli x {len(responses.subjects)} synthetic subjects")
+    print(f"wrote {path}: {len(responses.stimuli)} stimuli x {len(responses.subjects)} simulated subjects")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,20 @@ down (antialiasing):
 * a dark bar joining each agent to the entity it holds (``frames.attached``), drawn over both bodies;
 * optional fading motion trails (``trails`` seconds of history), name labels and a time bar along the bottom.
 
+Name labels go below their entity, or, when that spot would overlap a label already placed or a landmark's name,
+leave the room or cover a body or an inner wall, in the first free spot of: above, right, left and the four
+diagonals (entities in scene order; when no spot is free, the one sharing the least area with other labels, then
+covering the fewest bodies and walls). So the labels of touching entities do not overlap (:func:`label_boxes`
+says where they go).
+
+Palettes (``palette``): ``"scene"`` draws the colours the scene names; ``"colour-blind"`` those of
+:func:`people_palette`, for videos shown to people: Okabe & Ito's (2008) colours, told apart under the common
+colour-vision deficiencies. The landmarks keep their names (red, green, blue, yellow: the goal labels name them),
+drawn vermillion, bluish green, blue and yellow; the two agents are reddish purple ("pink") and sky blue ("light
+blue"), unlike the landmarks and each other; objects are a darker-than-mid grey. Whatever the palette, agents
+differ from objects by their thick outline and eye. Render for people with ``labels=False``: the labels show the
+scene's entity names, which the default scene takes from its own colours ("orange", "purple").
+
 Geometry: the image has the room's aspect ratio with its longer side ``size`` pixels (an odd size is
 rounded down, the shorter side to the nearest even number, for H.264), so a square room gives
 ``size x size``. The room (plus a margin for the wall thickness) is fitted above the time bar and
@@ -36,7 +50,8 @@ import os
 import secrets
 from functools import lru_cache
 from pathlib import Path
-from typing import NamedTuple, Sequence
+from types import MappingProxyType
+from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
 from PIL import Image, ImageColor, ImageDraw, ImageFont
@@ -47,8 +62,9 @@ from .scene import SceneSpec
 from .world import Frames
 
 __all__ = [
-    "GIF_MAX_FPS", "Layout", "default_keyframe_indices", "frame_layout", "frame_time", "pixel_coordinates",
-    "render_frames", "save_keyframes", "write_video",
+    "GIF_MAX_FPS", "PALETTES", "Layout", "PeoplePalette", "default_keyframe_indices", "frame_layout", "frame_time",
+    "label_boxes", "palette_colours", "people_palette", "pixel_coordinates", "render_frames", "save_keyframes",
+    "write_video",
 ]
 
 #: GIFs are subsampled to at most this frame rate (every k-th frame, k = ceil(fps / GIF_MAX_FPS)).
@@ -66,6 +82,58 @@ _BAR_FILL = (66, 110, 190)
 _LANDMARK_ALPHA = 0.45  # share of a landmark's colour in its pastel tint
 _TRAIL_ALPHA = (0.12, 0.8)  # share of an entity's colour at the oldest and newest end of its trail
 _TRAIL_LEVELS = 8  # fade levels of a trail (one polyline per level)
+
+
+#: The palettes of :func:`render_frames`: the scene's own colours, or :func:`people_palette`'s.
+PALETTES = ("scene", "colour-blind")
+
+
+class PeoplePalette(NamedTuple):
+    """The colour-blind-safe colours of videos shown to people (``palette="colour-blind"``), as ``#rrggbb``."""
+
+    landmarks: Mapping[str, str]  # landmark name (red, green, blue, yellow) -> its colour
+    agents: tuple[tuple[str, str], ...]  # per agent slot (the scene's first, second agent): (colour, plain name)
+    object: str  # the colour of every object
+
+
+_PEOPLE = PeoplePalette(
+    landmarks=MappingProxyType({"red": "#D55E00", "green": "#009E73", "blue": "#0072B2", "yellow": "#F0E442"}),
+    agents=(("#CC79A7", "pink"), ("#56B4E9", "light blue")),
+    # mid grey (#808080) is hard to tell from the pink under deuteranopia (CIE76 Delta E 10 in Machado et al.'s
+    # 2009 simulation); this darker grey is not (26), nor from anything else (tests/physics/test_render_people.py)
+    object="#595959",
+)
+
+
+def people_palette() -> PeoplePalette:
+    """The colours of ``palette="colour-blind"`` (Okabe & Ito 2008): landmark name -> colour (vermillion, bluish
+    green, blue, yellow for red, green, blue, yellow), agent slot -> (colour, the plain-English name to call the
+    agent by: "pink", "light blue"), and the objects' grey. For anything shown beside the videos (e.g. a
+    response form's colour swatches)."""
+    return _PEOPLE
+
+
+def palette_colours(scene: SceneSpec, palette: str = "scene") -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The colours ``palette`` gives the scene's landmarks and entities: (one per landmark, one per entity).
+
+    ``"colour-blind"`` needs landmarks named red, green, blue or yellow and at most two agents (one-line
+    ``SettingsError`` otherwise)."""
+    if palette not in PALETTES:
+        raise SettingsError(f"unknown palette {palette!r}; choose one of: {', '.join(PALETTES)}")
+    if palette == "scene":
+        return tuple(lm.colour for lm in scene.landmarks), tuple(e.colour for e in scene.entities)
+    people = _PEOPLE
+    for lm in scene.landmarks:
+        if lm.name not in people.landmarks:
+            raise SettingsError(f"palette 'colour-blind' colours the landmarks {', '.join(people.landmarks)}; this "
+                                f"scene has a landmark {lm.name!r} (render it with the scene palette)")
+    agents = scene.agent_indices
+    if len(agents) > len(people.agents):
+        raise SettingsError(f"palette 'colour-blind' has colours for {len(people.agents)} agents; this scene has "
+                            f"{len(agents)} (render it with the scene palette)")
+    slot = {index: k for k, index in enumerate(agents)}
+    entities = tuple(people.agents[slot[i]][0] if i in slot else people.object for i in range(len(scene.entities)))
+    return tuple(people.landmarks[lm.name] for lm in scene.landmarks), entities
 
 
 def _rgb(colour: str) -> tuple[int, int, int]:
@@ -198,16 +266,71 @@ def _check_images(images) -> np.ndarray:
 
 # -- drawing ------------------------------------------------------------------------------------------------------
 
+def _overlap_area(a, b) -> float:
+    """The area two boxes (x0, y0, x1, y1) share (0 when they only touch)."""
+    return max(0.0, min(a[2], b[2]) - max(a[0], b[0])) * max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+
+
+def _point_box_distance(p, box) -> float:
+    dx = max(box[0] - p[0], 0.0, p[0] - box[2])
+    dy = max(box[1] - p[1], 0.0, p[1] - box[3])
+    return math.hypot(dx, dy)
+
+
+def _circle_meets_box(centre, radius: float, box) -> bool:
+    return _point_box_distance(centre, box) < radius
+
+
+def _point_segment_distance(c, p, q) -> float:
+    vx, vy = q[0] - p[0], q[1] - p[1]
+    length2 = vx * vx + vy * vy
+    t = 0.0 if length2 == 0 else min(1.0, max(0.0, ((c[0] - p[0]) * vx + (c[1] - p[1]) * vy) / length2))
+    return math.hypot(c[0] - p[0] - t * vx, c[1] - p[1] - t * vy)
+
+
+def _segment_crosses_box(p, q, box) -> bool:
+    """Whether segment pq meets the box (Liang-Barsky clipping)."""
+    t0, t1 = 0.0, 1.0
+    dx, dy = q[0] - p[0], q[1] - p[1]
+    for step, gap in ((-dx, p[0] - box[0]), (dx, box[2] - p[0]), (-dy, p[1] - box[1]), (dy, box[3] - p[1])):
+        if step == 0:
+            if gap < 0:
+                return False
+            continue
+        t = gap / step
+        if step < 0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 > t1:
+            return False
+    return True
+
+
+def _capsule_meets_box(p, q, radius: float, box) -> bool:
+    """Whether the capsule of ``radius`` around segment pq meets the box: the distance between two convex shapes
+    that do not intersect is reached at a vertex of one of them."""
+    if _segment_crosses_box(p, q, box):
+        return True
+    corners = ((box[0], box[1]), (box[2], box[1]), (box[0], box[3]), (box[2], box[3]))
+    distance = min(min(_point_box_distance(p, box), _point_box_distance(q, box)),
+                   min(_point_segment_distance(c, p, q) for c in corners))
+    return distance < radius
+
+
 class _Painter:
     """Static background and per-frame drawing for one scene at one size (coordinates at supersampled scale)."""
 
-    def __init__(self, scene: SceneSpec, size: int, *, time_bar: bool, labels: bool, supersample: int):
+    def __init__(self, scene: SceneSpec, size: int, *, time_bar: bool, labels: bool, supersample: int,
+                 palette: str = "scene"):
         self.scene = scene
         self.lay = lay = frame_layout(scene, size, time_bar=time_bar)
         self.ss = ss = supersample
         self.k = lay.scale * ss  # supersampled pixels per world unit
         self.labels = labels
-        self.colours = [_rgb(e.colour) for e in scene.entities]
+        landmark_colours, entity_colours = palette_colours(scene, palette)
+        self.landmark_colours = [_rgb(c) for c in landmark_colours]
+        self.colours = [_rgb(c) for c in entity_colours]
         self.radii = [e.radius * self.k for e in scene.entities]
         self.is_agent = [e.kind == "agent" for e in scene.entities]
         self.thin = max(1.0, 0.07 * lay.scale) * ss
@@ -227,6 +350,9 @@ class _Painter:
         (x0, y1), (x1, y0) = self.to_px(np.array([[0.0, 0.0], [scene.width, scene.height]]))
         inset = scene.wall_radius * self.k
         self.room = (x0 + inset, y0 + inset, x1 - inset, y1 - inset)  # the floor inside the walls
+        # inner walls as (start, end) in pixels, with the capsules' radius: labels avoid covering them
+        self._inner_walls = [self.to_px(np.array([w.start, w.end], dtype=float)).tolist() for w in scene.walls]
+        self._landmark_labels: list[tuple[float, float, float, float]] = []  # the landmarks' names (background)
         self.background = self._background()
 
     def to_px(self, points: np.ndarray) -> np.ndarray:
@@ -252,13 +378,15 @@ class _Painter:
         (x0, y1), (x1, y0) = self.to_px(np.array([[0.0, 0.0], [scene.width, scene.height]]))
         draw.rectangle([x0, y0, x1, y1], fill=_FLOOR)
         name_font = _font(max(9.0, 0.75 * lay.scale) * ss)
-        for lm in scene.landmarks:
-            colour = _rgb(lm.colour)
+        for lm, colour in zip(scene.landmarks, self.landmark_colours):
             (a0, b1), (a1, b0) = self.to_px(np.array([lm.lower, lm.upper], dtype=float))
             draw.rectangle([a0, b0, a1, b1], fill=_blend(colour, _FLOOR, _LANDMARK_ALPHA))
             if self.labels:
                 ink = _blend(colour, (0, 0, 0), 0.55)
-                draw.text(((a0 + a1) / 2, (b0 + b1) / 2), lm.name, font=name_font, fill=ink, anchor="mm")
+                at = ((a0 + a1) / 2, (b0 + b1) / 2)
+                draw.text(at, lm.name, font=name_font, fill=ink, anchor="mm")
+                self._landmark_labels.append(tuple(map(float, draw.textbbox(at, lm.name, font=name_font,
+                                                                            anchor="mm"))))
         r = scene.wall_radius * k
         for wall in scene.all_walls():
             (p, q) = self.to_px(np.array([wall.start, wall.end], dtype=float)).tolist()
@@ -341,20 +469,12 @@ class _Painter:
                 draw.ellipse([cx - nub, cy - nub, cx + nub, cy + nub], fill=_LINK)
             boxes.append((min(p[0], q[0]) - link_w, min(p[1], q[1]) - link_w,
                           max(p[0], q[0]) + link_w, max(p[1], q[1]) + link_w))
-        # labels below each entity (above it if that would leave the room), kept inside the room
+        # labels: below each entity, or the first spot that covers no other label (see label_positions)
         if self.labels:
-            rx0, ry0, rx1, ry1 = self.room
-            for i in range(n):
-                x, y = here[i]
+            for i, (left, top) in enumerate(self.label_positions(here)):
                 sprite = self._label_sprites[i]
-                gap = self.radii[i] + 0.1 * self.k
-                top = y + gap
-                if top + sprite.height > ry1:
-                    top = y - gap - sprite.height
-                left = min(max(x - sprite.width / 2, rx0), rx1 - sprite.width)
-                at = (int(round(left)), int(round(max(top, ry0))))
-                img.paste(sprite, at, sprite)
-                boxes.append((at[0], at[1], at[0] + sprite.width, at[1] + sprite.height))
+                img.paste(sprite, (left, top), sprite)
+                boxes.append((left, top, left + sprite.width, top + sprite.height))
         # time bar
         if self._bar is not None:
             bx0, by0, bx1, by1, tx, ty = self._bar
@@ -367,6 +487,43 @@ class _Painter:
             img.paste(sprite, (int(round(tx - sprite.width)), int(round(ty - sprite.height / 2))), sprite)
             boxes.append((0, img.height - self.lay.bar_height * self.ss, img.width, img.height))
         return boxes
+
+    def label_positions(self, here) -> list[tuple[int, int]]:
+        """The top-left pixel of each entity's label at positions ``here`` (supersampled pixels).
+
+        Entities in scene order; for each, the candidate spots below, above, right, left and on the four
+        diagonals (each shifted into the room) are scored by (area shared with the labels already placed and
+        the landmarks' names, number of bodies and inner walls it covers, candidate order), and the best taken:
+        the first spot that is free of both, or else the least bad. Deterministic, and a few dozen rectangle
+        tests a frame.
+        """
+        rx0, ry0, rx1, ry1 = self.room
+        wall_r = self.scene.wall_radius * self.k
+        placed = list(self._landmark_labels)
+        out = []
+        for i, (x, y) in enumerate(here):
+            sprite = self._label_sprites[i]
+            w, h = sprite.width, sprite.height
+            g = self.radii[i] + 0.1 * self.k
+            d = 0.72 * g  # the diagonals touch the same circle of radius g at 45 degrees (cos 45 = 0.71)
+            candidates = ((x - w / 2, y + g), (x - w / 2, y - g - h), (x + g, y - h / 2), (x - g - w, y - h / 2),
+                          (x + d, y + d), (x - d - w, y + d), (x + d, y - d - h), (x - d - w, y - d - h))
+            best, best_key = None, None
+            for order, (left, top) in enumerate(candidates):
+                left = int(round(min(max(left, rx0), rx1 - w)))
+                top = int(round(min(max(top, ry0), ry1 - h)))
+                box = (left, top, left + w, top + h)
+                shared = sum(_overlap_area(box, other) for other in placed)
+                covered = sum(_circle_meets_box(c, r, box) for c, r in zip(here, self.radii))
+                covered += sum(_capsule_meets_box(p, q, wall_r, box) for p, q in self._inner_walls)
+                key = (shared, covered, order)
+                if best_key is None or key < best_key:
+                    best, best_key = box, key
+                if key[:2] == (0, 0):
+                    break
+            placed.append(best)
+            out.append(best[:2])
+        return out
 
     def boxes_to_grid(self, boxes) -> list[tuple[int, int, int, int]]:
         """Integer boxes, grown by a safety margin, aligned to the supersampling grid and clipped."""
@@ -385,11 +542,12 @@ class _Painter:
 
 def render_frames(scene: SceneSpec, frames: Frames, *, fps: float, size: int = 480, trails: float = 0.0,
                   time_bar: bool = True, frame_indices: Sequence[int] | None = None, labels: bool = True,
-                  supersample: int = 2) -> np.ndarray:
+                  supersample: int = 2, palette: str = "scene") -> np.ndarray:
     """Images of ``frames`` (all, or ``frame_indices``), uint8 RGB of shape (len, H, W, 3).
 
     ``trails`` is the seconds of history drawn behind each entity (0 = none); ``supersample`` is the
-    antialiasing factor (1 = fastest, no antialiasing). See the module docstring for the picture.
+    antialiasing factor (1 = fastest, no antialiasing); ``palette`` is one of ``PALETTES`` ("colour-blind":
+    :func:`people_palette`). See the module docstring for the picture.
     """
     fps = _check_fps(fps)
     n_frames = _check_frames(scene, frames)
@@ -398,7 +556,7 @@ def render_frames(scene: SceneSpec, frames: Frames, *, fps: float, size: int = 4
         raise SettingsError(f"trails must be a non-negative number of seconds, got {trails!r}")
     if supersample not in (1, 2, 3, 4):
         raise SettingsError(f"supersample must be 1, 2, 3 or 4, got {supersample!r}")
-    painter = _Painter(scene, size, time_bar=time_bar, labels=labels, supersample=supersample)
+    painter = _Painter(scene, size, time_bar=time_bar, labels=labels, supersample=supersample, palette=palette)
     px = painter.to_px(np.asarray(frames.positions, dtype=float)).tolist()
     angles = np.asarray(frames.angles, dtype=float)
     attached = np.asarray(frames.attached)
@@ -423,6 +581,24 @@ def render_frames(scene: SceneSpec, frames: Frames, *, fps: float, size: int = 4
             for box in dirty:
                 small.paste(big.crop(box).reduce(ss), (box[0] // ss, box[1] // ss))
         out[k] = np.asarray(small)
+    return out
+
+
+def label_boxes(scene: SceneSpec, positions, *, size: int = 480, time_bar: bool = True,
+                supersample: int = 2) -> list[tuple[float, float, float, float]]:
+    """Where :func:`render_frames` puts the entities' name labels with the entities at ``positions`` (N, 2):
+    one (x0, y0, x1, y1) box per entity, in output pixels (the rows and columns of the image)."""
+    if supersample not in (1, 2, 3, 4):
+        raise SettingsError(f"supersample must be 1, 2, 3 or 4, got {supersample!r}")
+    pos = np.asarray(positions, dtype=float)
+    if pos.shape != (len(scene.entities), 2) or not np.all(np.isfinite(pos)):
+        raise SettingsError(f"positions must be {len(scene.entities)} finite (x, y) pairs for this scene, got shape "
+                            f"{pos.shape}")
+    painter = _Painter(scene, size, time_bar=time_bar, labels=True, supersample=supersample)
+    out = []
+    for (left, top), sprite in zip(painter.label_positions(painter.to_px(pos).tolist()), painter._label_sprites):
+        out.append((left / supersample, top / supersample, (left + sprite.width) / supersample,
+                    (top + sprite.height) / supersample))
     return out
 
 
@@ -502,9 +678,10 @@ def write_video(path: str | os.PathLike, images: np.ndarray, *, fps: float) -> N
 
 def save_keyframes(path: str | os.PathLike, scene: SceneSpec, frames: Frames, *, fps: float,
                    frame_indices: Sequence[int], size: int = 320, trails: float = 1.0,
-                   columns: int | None = None, labels: bool = True) -> None:
+                   columns: int | None = None, labels: bool = True, palette: str = "scene") -> None:
     """Write a PNG montage of the chosen frames, left to right in rows of ``columns`` (default: up to 4),
-    each captioned with its time ("t = 2.0 s"). Written atomically like :func:`write_video`."""
+    each captioned with its time ("t = 2.0 s"), in ``palette`` (as :func:`render_frames`). Written atomically
+    like :func:`write_video`."""
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise SettingsError(f"unsupported key-frame format '{path.suffix}'; use .png")
@@ -516,7 +693,7 @@ def save_keyframes(path: str | os.PathLike, scene: SceneSpec, frames: Frames, *,
         raise SettingsError(f"columns must be a positive integer, got {columns!r}")
     columns = min(int(columns), len(indices))
     tiles = render_frames(scene, frames, fps=fps, size=size, trails=trails, time_bar=False,
-                          frame_indices=indices, labels=labels)
+                          frame_indices=indices, labels=labels, palette=palette)
     _, th, tw, _ = tiles.shape
     rows = math.ceil(len(indices) / columns)
     gap = max(4, size // 40)

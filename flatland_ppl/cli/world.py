@@ -39,21 +39,22 @@ def add_simulate(sub) -> None:
     p.set_defaults(run=cmd_simulate)
 
 
-def render_video(stim, out: Path, *, size: int, trails: float, time_bar: bool, labels: bool = True) -> None:
+def render_video(stim, out: Path, *, size: int, trails: float, time_bar: bool, labels: bool = True,
+                 palette: str = "scene") -> None:
     from flatland_ppl.physics.render import render_frames, write_video
 
     images = render_frames(stim.scene, stim.frames, fps=stim.fps, size=size, trails=trails, time_bar=time_bar,
-                           labels=labels)
+                           labels=labels, palette=palette)
     write_video(out, images, fps=stim.fps)
     print(f"wrote {out} ({len(images)} frames, {images.shape[2]}x{images.shape[1]})")
 
 
-def save_keyframes(stim, out: Path, indices, *, labels: bool = True) -> None:
+def save_keyframes(stim, out: Path, indices, *, labels: bool = True, palette: str = "scene") -> None:
     from flatland_ppl.physics.render import default_keyframe_indices
     from flatland_ppl.physics.render import save_keyframes as save
 
     indices = default_keyframe_indices(stim.n_frames) if indices is None else indices
-    save(out, stim.scene, stim.frames, fps=stim.fps, frame_indices=indices, labels=labels)
+    save(out, stim.scene, stim.frames, fps=stim.fps, frame_indices=indices, labels=labels, palette=palette)
     print(f"wrote {out} (frames {', '.join(map(str, indices))})")
 
 
@@ -85,6 +86,9 @@ def add_render(sub) -> None:
     p.add_argument("--trails", type=float, default=0.0, help="seconds of motion trail to draw (0: none)")
     p.add_argument("--no-time-bar", action="store_true", help="hide the time bar")
     p.add_argument("--no-labels", action="store_true", help="hide the entities' name labels")
+    p.add_argument("--palette", choices=("scene", "colour-blind"), default="scene",
+                   help="colours: the scene's own, or colour-blind-safe ones (Okabe-Ito) for videos shown to people "
+                        "(with --no-labels); see flatland_ppl/physics/render.py")
     p.add_argument("--out", type=Path, default=None, help=argparse.SUPPRESS)  # a helpful error for the old spelling
     add_quiet(p)
     p.set_defaults(run=cmd_render)
@@ -103,9 +107,9 @@ def cmd_render(args) -> int:
     stim = load_stimulus(args.stimulus)
     if args.video is not None:
         render_video(stim, args.video, size=args.size, trails=args.trails, time_bar=not args.no_time_bar,
-                     labels=not args.no_labels)
+                     labels=not args.no_labels, palette=args.palette)
     if args.png is not None:
-        save_keyframes(stim, args.png, args.frames, labels=not args.no_labels)
+        save_keyframes(stim, args.png, args.frames, labels=not args.no_labels, palette=args.palette)
     return 0
 
 
@@ -165,5 +169,5 @@ def cmd_layouts(args) -> int:
     return 0
 
 
-__all__ = ["add_import", "add_layouts", "add_render", "add_simulate", "cmd_import", "cmd_layouts", "cmd_render", "cmd_simulate", "render_video",
-           "save_keyframes"]
+__all__ = ["add_import", "add_layouts", "add_render", "add_simulate", "cmd_import", "cmd_layouts", "cmd_render",
+           "cmd_simulate", "render_video", "save_keyframes"]

@@ -15,7 +15,11 @@ scored against the generator's ground truth as in the paper's Table 1:
 
 With human responses (``flatland_ppl.evaluation.humans``) each model is also correlated with people's response
 frequencies (the same three measures), people are scored against the truth, and the split-half
-inter-subject correlations bound what a model can reach.
+inter-subject correlations bound what a model can reach. When the response file says it is simulated (a
+``# SYNTHETIC:`` comment) every table row, axis, title and tick calls the responses "synthetic observers", never
+"humans" (``responses_label``, ``judge_name``), and the table says why their correlations with the model they were
+simulated from are circular. (``table1.json`` keeps the keys ``humans`` and ``against_humans`` for the data of
+``--humans`` either way; ``humans.synthetic`` and ``humans.label`` say which they are.)
 
 Output folder: ``gspi/`` and ``cue1/`` ... (one JSON result per stimulus, written as it finishes; a rerun
 resumes and recomputes nothing already there), ``table1.json``, ``table1.md``, ``scatter.png`` (Figure-3
@@ -49,9 +53,28 @@ from flatland_ppl.evaluation.metrics import (
 from flatland_ppl.evaluation.targets import Judgement, Targets
 from flatland_ppl.physics.files import file_sha256
 from flatland_ppl.settings import Execution, Observer, SearchBudget
-from flatland_ppl.vocabulary import GENERIC_LABELS
+from flatland_ppl.vocabulary import GENERIC_LABELS, RELATIONS
 
 DISPLAY_NAMES = {"gspi": "GSPI", "cue1": "Cue-1", "cue2": "Cue-2", "cue3": "Cue-3", "humans": "Humans"}
+SYNTHETIC_NAME = "Synthetic observers"  # the display name of the responses of --humans when they are simulated
+
+CIRCULARITY_NOTE = ("Synthetic observers are simulated, not people (the response file says so in its `# SYNTHETIC:` "
+                    "line): each answers by sampling a model's judgement, made noisier (the shipped file samples "
+                    "GSPI's). So their correlation with that model is circular: it measures the simulation's noise, "
+                    "not agreement with people, and the other models' correlations say how close each comes to that "
+                    "model. Nothing in this table is evidence about people.")
+
+
+def responses_label(synthetic: bool) -> str:
+    """What the responses of ``--humans`` are called in axis labels and headings."""
+    return "synthetic observers" if synthetic else "humans"
+
+
+def judge_name(name: str, *, synthetic: bool = False) -> str:
+    """A judge's display name; the responses of ``--humans`` are "Synthetic observers" when they are simulated."""
+    if name == "humans" and synthetic:
+        return SYNTHETIC_NAME
+    return DISPLAY_NAMES.get(name, name)
 
 
 class EvalStimulus(NamedTuple):
@@ -242,9 +265,10 @@ def _save_figure(fig, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def plot_scatter(models: dict[str, list[Judgement]], reference: list[Judgement], path: Path, *,
-                 reference_name: str) -> Path:
-    """Figure-3 style: one row per model, columns goal / relation / strength; x = reference, y = model."""
+def scatter_figure(models: dict[str, list[Judgement]], reference: list[Judgement], *, reference_name: str):
+    """Figure-3 style: one row per model, columns goal / relation / strength; x = reference, y = model. The
+    reference is called ``reference_name`` ("ground truth", "humans" or "synthetic observers"). Returns the
+    matplotlib Figure (the caller closes it)."""
     import matplotlib.pyplot as plt
 
     ref = measure_vectors(reference)
@@ -269,20 +293,31 @@ def plot_scatter(models: dict[str, list[Judgement]], reference: list[Judgement],
             if col == 0:
                 ax.set_ylabel("model")
     fig.tight_layout()
+    return fig
+
+
+def plot_scatter(models: dict[str, list[Judgement]], reference: list[Judgement], path: Path, *,
+                 reference_name: str) -> Path:
+    """:func:`scatter_figure`, written to ``path`` (atomically)."""
+    import matplotlib.pyplot as plt
+
+    fig = scatter_figure(models, reference, reference_name=reference_name)
     _save_figure(fig, path)
     plt.close(fig)
     return path
 
 
-def plot_entropy(entropies: dict[str, np.ndarray], path: Path, n_labels: int = len(GENERIC_LABELS)) -> Path:
-    """The distribution of per-agent goal entropies (bits) per judge, with its mean."""
+def entropy_figure(entropies: dict[str, np.ndarray], n_labels: int = len(GENERIC_LABELS), *,
+                   synthetic: bool = False):
+    """The distribution of per-agent goal entropies (bits) per judge, with its mean; the judge ``humans`` is
+    called "Synthetic observers" when ``synthetic``. Returns the matplotlib Figure (the caller closes it)."""
     import matplotlib.pyplot as plt
 
     names = list(entropies)
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 4))
     data = [np.asarray(entropies[n], dtype=float) for n in names]
     ax.boxplot(data, showfliers=False, widths=0.5)
-    ax.set_xticks(range(1, len(names) + 1), [DISPLAY_NAMES.get(n, n) for n in names])
+    ax.set_xticks(range(1, len(names) + 1), [judge_name(n, synthetic=synthetic) for n in names])
     rng = np.random.default_rng(0)
     for i, d in enumerate(data, start=1):
         ax.scatter(i + rng.uniform(-0.12, 0.12, len(d)), d, s=12, alpha=0.6, color=f"C{i - 1}", edgecolors="none")
@@ -293,6 +328,15 @@ def plot_entropy(entropies: dict[str, np.ndarray], path: Path, n_labels: int = l
     ax.set_ylabel("goal entropy per agent (bits)")
     ax.set_title("How certain each judge is about the goals (black: mean)")
     fig.tight_layout()
+    return fig
+
+
+def plot_entropy(entropies: dict[str, np.ndarray], path: Path, n_labels: int = len(GENERIC_LABELS), *,
+                 synthetic: bool = False) -> Path:
+    """:func:`entropy_figure`, written to ``path`` (atomically)."""
+    import matplotlib.pyplot as plt
+
+    fig = entropy_figure(entropies, n_labels, synthetic=synthetic)
     _save_figure(fig, path)
     plt.close(fig)
     return path
@@ -325,29 +369,42 @@ TRUTH_COLUMNS = (("goal_r", "goal r"), ("relation_r", "relation r"), ("strength_
 
 
 def table_markdown(table: dict) -> str:
-    """Table 1 as Markdown: against ground truth, and against humans when there are human data."""
+    """Table 1 as Markdown: against ground truth, and against the responses of ``--humans`` when there are any
+    (called humans, or synthetic observers when the file says it is simulated, with the note on circularity)."""
     truth = table["against_truth"]
+    h = table.get("humans") or {}
+    synthetic = bool(h.get("synthetic"))
     lines = [f"## Against ground truth ({table['n_stimuli']} test stimuli)", "",
              "| model | " + " | ".join(label for _, label in TRUTH_COLUMNS) + " |",
              "|---|" + "---:|" * len(TRUTH_COLUMNS)]
     for name, s in truth.items():
-        lines.append(f"| {DISPLAY_NAMES.get(name, name)} | " + " | ".join(_fmt(s[k]) for k, _ in TRUTH_COLUMNS) + " |")
+        lines.append(f"| {judge_name(name, synthetic=synthetic)} | "
+                     + " | ".join(_fmt(s[k]) for k, _ in TRUTH_COLUMNS) + " |")
     lines += ["", ("r: Pearson correlation with the one-hot truth (goal: stimuli x agents x 12 labels; relation: x 3; "
                    "strength: P(stronger) - P(weaker) vs the sign of f_0 - f_1); acc: the most probable answer "
                    "(a tie of k answers within 0.001 counts 1/k); Brier: multi-class (0 is perfect).")]
-    humans = table.get("against_humans")
-    if humans:
-        h = table["humans"]
-        synthetic = " — SYNTHETIC (simulated) responses, not real people" if h.get("synthetic") else ""
-        lines += ["", f"## Against humans ({h['n_stimuli']} stimuli, {h['n_subjects']} subjects{synthetic})", "",
-                  "| model | goal r | relation r | strength r |", "|---|---:|---:|---:|"]
-        for name, c in humans.items():
-            lines.append(f"| {DISPLAY_NAMES.get(name, name)} | " + " | ".join(_fmt(c[m]) for m in MEASURES) + " |")
+    against = table.get("against_humans")
+    if against:
+        if synthetic:
+            heading = (f"## Against synthetic observers ({h['n_stimuli']} stimuli, {h['n_subjects']} simulated "
+                       "subjects) — SYNTHETIC responses, not people")
+        else:
+            heading = f"## Against humans ({h['n_stimuli']} stimuli, {h['n_subjects']} subjects)"
+        lines += ["", heading, "", "| model | goal r | relation r | strength r |", "|---|---:|---:|---:|"]
+        for name, c in against.items():
+            lines.append(f"| {judge_name(name, synthetic=synthetic)} | " + " | ".join(_fmt(c[m]) for m in MEASURES)
+                         + " |")
         inter = table["inter_subject"]
         cells = [f"{_fmt(inter[m]['mean'])} [{_fmt(inter[m]['low'])}, {_fmt(inter[m]['high'])}]" for m in MEASURES]
         lines += ["| inter-subject | " + " | ".join(cells) + " |", "",
-                  (f"inter-subject: split-half correlation, Spearman–Brown corrected, mean [95% interval] over "
-                   f"{inter['n_boot']} random splits.")]
+                  (f"inter-subject: split-half correlation{' between the simulated subjects' if synthetic else ''}, "
+                   f"Spearman–Brown corrected, mean [95% interval] over {inter['n_boot']} random splits.")]
+        if h.get("n_contradictory"):
+            lines += ["", (f"{h['n_contradictory']} of {h['n_responses']} responses contradict themselves (help with "
+                           "hinder, or a relationship the help / hinder answers rule out: "
+                           "`flatland_ppl.evaluation.humans.response_contradiction`).")]
+        if synthetic:
+            lines += ["", CIRCULARITY_NOTE]
     return "\n".join(lines) + "\n"
 
 
@@ -399,8 +456,8 @@ def evaluate(test_dir, cues_dir, out_dir, *, model=None, humans=None, observer: 
     cue_models = _load_cue_models(cues_dir)
     for name, cue in cue_models.items():
         if cue_goal_labels(cue) != labels:
-            raise EvaluationError(f"{cues_dir / name}: the cue model answers {len(cue_goal_labels(cue))} goal labels, the "
-                                  f"test stimuli have {len(labels)} under the model file's goal types "
+            raise EvaluationError(f"{cues_dir / name}: the cue model answers {len(cue_goal_labels(cue))} goal "
+                                  f"labels, the test stimuli have {len(labels)} under the model file's goal types "
                                   f"({', '.join(mf.goal_types)}): train cue models on stimuli like the test set")
     warnings = check_held_out(test, cues_dir)
     resolved = settle_observer(mf, observer)
@@ -434,8 +491,8 @@ def evaluate(test_dir, cues_dir, out_dir, *, model=None, humans=None, observer: 
                                   progress=progress, settings={**cue_source, "model": name}, desc=name)
 
     stems = [t.stem for t in test]
-    judged = {name: [check_judgement(Judgement.from_json(r[s]), f"{folders[name] / s}.json", len(labels)) for s in stems]
-              for name, r in records.items()}
+    judged = {name: [check_judgement(Judgement.from_json(r[s]), f"{folders[name] / s}.json", len(labels))
+                     for s in stems] for name, r in records.items()}
     targets = [t.targets for t in test]
     against_truth = {name: score(j, targets) for name, j in judged.items()}
     against_truth["gspi"]["strength_difference_r"] = pearson([records["gspi"][s]["strength_difference"] for s in stems],
@@ -449,7 +506,11 @@ def evaluate(test_dir, cues_dir, out_dir, *, model=None, humans=None, observer: 
     if human_data is None:
         reference, reference_name = [truth_judgement(t) for t in targets], "ground truth"
     else:
-        from flatland_ppl.evaluation.humans import inter_subject_correlations, model_human_correlations
+        from flatland_ppl.evaluation.humans import (
+            inter_subject_correlations,
+            model_human_correlations,
+            response_contradiction,
+        )
 
         responses, hj = human_data
         rated = [s for s in stems if s in hj]
@@ -458,10 +519,14 @@ def evaluate(test_dir, cues_dir, out_dir, *, model=None, humans=None, observer: 
                                    for name, j in by_stem.items()}
         against_truth["humans"] = score([hj[s] for s in rated], [target_of[s] for s in rated])
         table["inter_subject"] = _rename(inter_subject_correlations(responses, n_boot=n_boot, seed=seed))
+        contradictory = sum(
+            response_contradiction([[GENERIC_LABELS[g] for g in chosen] for chosen in r.goals],
+                                   RELATIONS[r.relationship]) is not None for r in responses.responses)
         table["humans"] = {"file": str(humans), "n_stimuli": len(rated), "n_subjects": len(responses.subjects),
-                           "synthetic": bool(responses.synthetic)}
+                           "synthetic": bool(responses.synthetic), "label": responses_label(responses.synthetic),
+                           "n_responses": len(responses.responses), "n_contradictory": contradictory}
         entropies["humans"] = np.array([entropy_bits(hj[s].goal_probs) for s in rated]).ravel()
-        reference, reference_name = [hj[s] for s in rated], "humans"
+        reference, reference_name = [hj[s] for s in rated], responses_label(responses.synthetic)
         judged = {name: [by_stem[name][s] for s in rated] for name in by_stem}
 
     table = _finite(table)
@@ -471,9 +536,11 @@ def evaluate(test_dir, cues_dir, out_dir, *, model=None, humans=None, observer: 
     tmp.write_text(markdown)
     os.replace(tmp, out_dir / "table1.md")
     plot_scatter(judged, reference, out_dir / "scatter.png", reference_name=reference_name)
-    plot_entropy(entropies, out_dir / "entropy.png", len(labels))
+    plot_entropy(entropies, out_dir / "entropy.png", len(labels),
+                 synthetic=bool(human_data is not None and human_data[0].synthetic))
     return table
 
 
-__all__ = ["DISPLAY_NAMES", "EvalStimulus", "check_held_out", "evaluate", "gspi_judgement", "load_test_set",
-           "plot_entropy", "plot_scatter", "table_markdown"]
+__all__ = ["CIRCULARITY_NOTE", "DISPLAY_NAMES", "SYNTHETIC_NAME", "EvalStimulus", "check_held_out", "entropy_figure",
+           "evaluate", "gspi_judgement", "judge_name", "load_test_set", "plot_entropy", "plot_scatter",
+           "responses_label", "scatter_figure", "table_markdown"]

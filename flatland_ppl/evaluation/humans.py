@@ -3,7 +3,8 @@
 The paper (Shu et al., CogSci 2020) correlates each model's judgements with people's, and bounds those
 correlations by the inter-subject (split-half, bootstrapped) correlations. This module reads responses in
 the format below, turns them into the shared ``Judgement`` form (``flatland_ppl.evaluation.targets``) and computes
-both, and it simulates observers from a model's judgements to make a clearly marked synthetic data set.
+both, and it simulates observers from a model's judgements (answers that do not contradict themselves) to make a
+clearly marked synthetic data set.
 
 CSV format
 ----------
@@ -59,7 +60,7 @@ from flatland_ppl.errors import HumanDataError, SettingsError
 from flatland_ppl.evaluation.metrics import pearson
 from flatland_ppl.evaluation.targets import Judgement
 from flatland_ppl.physics.files import atomic_open
-from flatland_ppl.vocabulary import COMPARISONS, GENERIC_LABELS, RELATIONS
+from flatland_ppl.vocabulary import COMPARISONS, GENERIC_LABELS, RELATIONS, pair_relationship
 
 COLUMNS = ("stimulus", "subject", "agent", "goals", "relationship", "strength")
 _STRENGTHS = {"-1": -1, "0": 0, "1": 1, "+1": 1}
@@ -387,9 +388,48 @@ def _noisy(p: np.ndarray, *, temperature: float, lapse: float) -> np.ndarray:
 
 
 def observer_judgement(judgement: Judgement, *, temperature: float = 1.0, lapse: float = 0.1) -> Judgement:
-    """The distributions the simulated observers sample from; with ``max_goals`` <= 2 it is also exactly
-    the expected response distribution (``human_judgements``) of many simulated observers."""
+    """The tempered, lapsing distributions the simulated observers draw from, before ``simulate_observers``
+    conditions the answers on not contradicting themselves. Where no answer drawn from them can (e.g. no
+    probability on "help" and "hinder") and ``max_goals`` <= 2, it is exactly the expected response distribution
+    (``human_judgements``) of many simulated observers."""
     return Judgement(*(_noisy(p, temperature=temperature, lapse=lapse) for p in judgement))
+
+
+# A goal answer's stance towards the other agent: 0 none (no social label), +1 help, -1 hinder.
+_HELP, _HINDER = GENERIC_LABELS.index("help"), GENERIC_LABELS.index("hinder")
+_STANCES = (0, 1, -1)
+
+
+def _implied_relationship(stances: Sequence[int]) -> str | None:
+    """The relationship the two agents' stances imply (``pair_relationship``), or None when neither is social."""
+    if not any(stances):
+        return None
+    return pair_relationship(float(stances[0]), float(stances[1]))
+
+
+def response_contradiction(goals: Sequence[Iterable[str]], relationship: str) -> str | None:
+    """Why one subject's answer to a stimulus contradicts itself, or None when it does not.
+
+    ``goals``: the labels chosen for agent 0 and for agent 1; ``relationship``: the one chosen for the pair.
+    The rule is the project's own (``flatland_ppl.vocabulary.pair_relationship``, by which the generator makes
+    the ground truth): an agent answered "help" helps, "hinder" hinders, and the pair is adversarial if either
+    hinders, else friendly if either helps. So "help" and "hinder" for one agent contradict each other, and a
+    relationship other than the one the social labels imply contradicts them ("help" with "neutral" or, unless
+    the other agent hinders, "adversarial"; "hinder" with "neutral" or "friendly"). Labels of personal goals
+    (``self → red``, ``ball → blue``, ``approach ...``) say nothing about the relationship: a social agent has a
+    personal goal too.
+    """
+    stances = []
+    for agent, labels in enumerate(goals):
+        labels = {str(label).replace("->", "→") for label in labels}
+        if {"help", "hinder"} <= labels:
+            return f"agent {agent} is said both to help and to hinder"
+        stances.append(1 if "help" in labels else -1 if "hinder" in labels else 0)
+    implied = _implied_relationship(stances)
+    if implied is not None and implied != relationship.lower():
+        said = "; ".join(f"agent {a} {'helps' if s > 0 else 'hinders'}" for a, s in enumerate(stances) if s)
+        return f"{said}, which makes the pair {implied}, not {relationship.lower()}"
+    return None
 
 
 def _check_judgement(stimulus: str, j: Judgement) -> None:
@@ -407,15 +447,58 @@ def _sample(rng: np.random.Generator, q: np.ndarray, size: tuple[int, ...]) -> n
     return np.minimum(np.searchsorted(cdf, rng.random(size) * cdf[-1], side="right"), len(q) - 1)
 
 
+def _stance_probabilities(q: np.ndarray, k: int) -> np.ndarray:
+    """P(stance 0, +1, -1) of an answer made of ``k`` independent draws from the goal distribution ``q``: no
+    social label, at least one "help" and no "hinder", at least one "hinder" and no "help" (the rest, both, is the
+    contradictory answer)."""
+    q = q / q.sum()
+    personal = float(q.sum() - q[_HELP] - q[_HINDER])
+    none = personal**k
+    return np.array([none, (personal + q[_HELP]) ** k - none, (personal + q[_HINDER]) ** k - none]).clip(min=0.0)
+
+
+def _draws_with_stance(rng: np.random.Generator, q: np.ndarray, k: int, stances: np.ndarray) -> np.ndarray:
+    """For each subject, ``k`` goal draws from ``q`` conditioned on the answer having the subject's stance.
+
+    Stance 0: every draw from ``q`` without the social labels. Stance +1 ("help", similarly -1 "hinder"): k draws
+    from ``q`` without "hinder", at least one of them "help"; drawn exactly by the position j of the first "help",
+    P(j) ∝ (1 - h)^j h with h the share of "help" in that distribution: the draws before j without "help" either,
+    draw j "help", the draws after j free.
+    """
+    n = len(stances)
+    personal = q.copy()
+    personal[[_HELP, _HINDER]] = 0.0
+    out = _sample(rng, personal, (n, k))
+    for stance, label, other in ((1, _HELP, _HINDER), (-1, _HINDER, _HELP)):
+        rows = np.flatnonzero(stances == stance)
+        if not len(rows):
+            continue
+        allowed = q.copy()
+        allowed[other] = 0.0
+        share = allowed[label] / allowed.sum()
+        first = _sample(rng, (1.0 - share) ** np.arange(k) * share, (len(rows),))
+        after = _sample(rng, allowed, (len(rows), k))
+        step = np.arange(k)[None, :]
+        out[rows] = np.where(step < first[:, None], out[rows], np.where(step == first[:, None], label, after))
+    return out
+
+
 def simulate_observers(judgements: Mapping[str, Judgement], *, n_subjects: int, seed: int,
                        temperature: float = 1.0, lapse: float = 0.1, max_goals: int = 2) -> list[dict]:
     """Rows (the CSV columns as keys) of simulated subjects answering every stimulus from a model's judgements.
 
-    Each subject, for each stimulus, samples from ``observer_judgement`` (the judgement tempered by
-    ``temperature`` and mixed with uniform at rate ``lapse``): for each agent ``max_goals`` goal labels
-    independently, naming the distinct ones (so one label when they coincide, more when the judgement is
-    uncertain); one relationship for both agent rows; and one strength comparison, written as opposite
-    strengths on the two rows. Deterministic given ``seed``. Subjects are ``sim001``, ``sim002``, ...
+    Each subject answers each stimulus by drawing from ``observer_judgement`` (the judgement tempered by
+    ``temperature`` and mixed with uniform at rate ``lapse``): one relationship for both agent rows; for each
+    agent ``max_goals`` goal labels independently, naming the distinct ones (so one label when they coincide,
+    more when the judgement is uncertain); and one strength comparison, written as opposite strengths on the two
+    rows. The answer is drawn *conditioned on not contradicting itself* (``response_contradiction``: no "help"
+    and "hinder" for one agent, no relationship but the one the social labels imply): the response distribution
+    is the product of those marginals restricted to the consistent answers and renormalised. It is drawn
+    exactly, without rejection: first the relationship and both agents' stances (no social label, "help",
+    "hinder") with probability P(relationship) P(stance_0) P(stance_1) over the consistent combinations, then each
+    agent's draws given its stance (``_draws_with_stance``). Where the judgement puts no probability on
+    contradictory answers, this is the judgement's own sampling. The strength comparison is independent.
+    Deterministic given ``seed``. Subjects are ``sim001``, ``sim002``, ...
     """
     if n_subjects < 1:
         raise SettingsError(f"n_subjects must be >= 1, got {n_subjects}")
@@ -427,14 +510,22 @@ def simulate_observers(judgements: Mapping[str, Judgement], *, n_subjects: int, 
         raise SettingsError(f"max_goals must be in 1..{len(GENERIC_LABELS)}, got {max_goals}")
     if not judgements:
         raise SettingsError("no judgements to simulate observers from")
+    combos = [(r, s0, s1) for r in range(len(RELATIONS)) for s0 in range(3) for s1 in range(3)
+              if _implied_relationship((_STANCES[s0], _STANCES[s1])) in (None, RELATIONS[r])]
     rng = np.random.default_rng(seed)
     draws = {}
     for stimulus, j in judgements.items():
         _check_judgement(stimulus, j)
         q = observer_judgement(j, temperature=temperature, lapse=lapse)
-        draws[stimulus] = ([_sample(rng, q.goal_probs[a], (n_subjects, max_goals)) for a in range(2)],
-                           _sample(rng, q.relationship_probs, (n_subjects,)),
-                           _sample(rng, q.comparison_probs, (n_subjects,)))
+        stance_p = [_stance_probabilities(q.goal_probs[a], max_goals) for a in range(2)]
+        weights = np.array([q.relationship_probs[r] * stance_p[0][s0] * stance_p[1][s1] for r, s0, s1 in combos])
+        if not weights.sum() > 0:
+            raise SettingsError(f"source judgement of {stimulus!r}: every answer it allows contradicts itself (its "
+                                "social goals and relationship disagree); simulate with a lapse > 0")
+        chosen = np.array(combos)[_sample(rng, weights, (n_subjects,))]
+        goals = [_draws_with_stance(rng, q.goal_probs[a], max_goals, np.array(_STANCES)[chosen[:, 1 + a]])
+                 for a in range(2)]
+        draws[stimulus] = (goals, chosen[:, 0], _sample(rng, q.comparison_probs, (n_subjects,)))
     width = max(3, len(str(n_subjects)))
     rows = []
     for i in range(n_subjects):
@@ -483,4 +574,4 @@ def write_human_csv(path: str | os.PathLike, rows: Iterable[Mapping], *, comment
 
 __all__ = ["COLUMNS", "HumanDataError", "Response", "HumanResponses", "load_human_csv", "human_judgements",
            "model_human_correlations", "inter_subject_correlations", "spearman_brown", "observer_judgement",
-           "simulate_observers", "write_human_csv"]
+           "response_contradiction", "simulate_observers", "write_human_csv"]

@@ -123,6 +123,81 @@ def fake_cues(monkeypatch):
     monkeypatch.setattr(flatland_ppl.evaluation.cues, "load_cue_models", fake_cue_models)
 
 
+# -- what the responses are called -----------------------------------------------------------------------------
+
+def figure_text(fig) -> list[str]:
+    """Every piece of text in a matplotlib figure: titles, axis labels, tick labels, annotations, legends."""
+    from matplotlib.text import Text
+
+    fig.canvas.draw()  # tick labels get their text when drawn
+    return [t.get_text() for t in fig.findobj(Text) if t.get_text()]
+
+
+def capture_figure_text(monkeypatch) -> dict[str, list[str]]:
+    """{file name: the text of the figure} of every figure evaluate() writes from now on."""
+    seen = {}
+    real = ev._save_figure
+
+    def save(fig, path):
+        seen[path.name] = figure_text(fig)
+        real(fig, path)
+
+    monkeypatch.setattr(ev, "_save_figure", save)
+    return seen
+
+
+def hand_table(synthetic: bool) -> dict:
+    row = {k: 0.5 for k, _ in ev.TRUTH_COLUMNS}
+    inter = {m: {"mean": 0.9, "low": 0.8, "high": 0.95} for m in ("goal", "relation", "strength")}
+    return {"n_stimuli": 3, "against_truth": {"gspi": row, "cue1": row, "humans": row},
+            "against_humans": {"gspi": {"goal": 0.975, "relation": 0.9, "strength": 0.8},
+                               "cue1": {"goal": 0.5, "relation": 0.4, "strength": 0.3}},
+            "humans": {"n_stimuli": 3, "n_subjects": 12, "synthetic": synthetic},
+            "inter_subject": {**inter, "n_boot": 100}}
+
+
+def test_table_says_synthetic_observers_for_synthetic_responses():
+    md = ev.table_markdown(hand_table(synthetic=True))
+    assert "human" not in md.lower()
+    assert "| Synthetic observers | 0.500 |" in md
+    assert "## Against synthetic observers (3 stimuli, 12 simulated subjects)" in md
+    assert "| GSPI | 0.975 | 0.900 | 0.800 |" in md
+    assert ev.CIRCULARITY_NOTE in md and "circular" in ev.CIRCULARITY_NOTE
+    real = ev.table_markdown(hand_table(synthetic=False))
+    assert "| Humans | 0.500 |" in real and "## Against humans (3 stimuli, 12 subjects)" in real
+    assert "synthetic" not in real.lower() and "circular" not in real and "contradict" not in real
+    muddled = hand_table(synthetic=False)
+    muddled["humans"].update(n_responses=36, n_contradictory=5)
+    assert "5 of 36 responses contradict themselves" in ev.table_markdown(muddled)
+    gspi_only = {"gspi": hand_table(False)["against_truth"]["gspi"]}
+    truth_only = ev.table_markdown({"n_stimuli": 3, "against_truth": gspi_only})
+    assert "human" not in truth_only.lower() and "synthetic" not in truth_only.lower()
+
+
+def test_figures_say_synthetic_observers_for_synthetic_responses():
+    import matplotlib.pyplot as plt
+
+    rng = np.random.default_rng(0)
+    judged = [Judgement(rng.dirichlet(np.ones(12), size=2), rng.dirichlet(np.ones(3)), rng.dirichlet(np.ones(3)))
+              for _ in range(4)]
+    entropies = {"gspi": np.ones(8), "cue1": np.full(8, 2.0), "humans": np.full(8, 1.5)}
+    for synthetic, word, absent in ((True, "synthetic observers", "human"), (False, "humans", "synthetic")):
+        scatter = ev.scatter_figure({"gspi": judged, "cue1": judged}, judged,
+                                    reference_name=ev.responses_label(synthetic))
+        entropy = ev.entropy_figure(entropies, synthetic=synthetic)
+        try:
+            xlabels = [ax.get_xlabel() for ax in scatter.axes]
+            assert xlabels == [word] * 6
+            ticks = [t.get_text() for t in entropy.axes[0].get_xticklabels()]
+            assert ticks == ["GSPI", "Cue-1", ev.judge_name("humans", synthetic=synthetic)]
+            assert ticks[-1] == ("Synthetic observers" if synthetic else "Humans")
+            for fig in (scatter, entropy):
+                assert not [t for t in figure_text(fig) if absent in t.lower()]
+        finally:
+            plt.close(scatter)
+            plt.close(entropy)
+
+
 # -- end to end --------------------------------------------------------------------------------------------------
 
 def test_evaluate_end_to_end_then_resume_recomputes_nothing(data, tmp_path, fake_cues, monkeypatch):
@@ -157,6 +232,7 @@ def test_evaluate_end_to_end_then_resume_recomputes_nothing(data, tmp_path, fake
     csv = write_human_csv(tmp_path / "people.csv", simulate_observers(model, n_subjects=4, seed=1),
                           comment="simulated from GSPI for a test")
     before = {p.name: p.read_bytes() for p in (out / "gspi").glob("*.json")}
+    figures = capture_figure_text(monkeypatch)
     again = evaluate(data / "test", data / "fake_cues", out, humans=csv, n_boot=20, **gspi_settings())
     assert Uniform.calls == 0
     assert {p.name: p.read_bytes() for p in (out / "gspi").glob("*.json")} == before
@@ -164,10 +240,29 @@ def test_evaluate_end_to_end_then_resume_recomputes_nothing(data, tmp_path, fake
     hj = human_judgements(load_human_csv(csv))
     assert again["against_truth"]["humans"] == pytest.approx(ev._finite(score([hj[k] for k in model], targets)))
     assert again["humans"]["synthetic"] and again["humans"]["n_subjects"] == 4
+    assert again["humans"]["label"] == "synthetic observers"
+    assert (again["humans"]["n_responses"], again["humans"]["n_contradictory"]) == (8, 0)  # 4 subjects x 2 stimuli
     assert set(again["against_humans"]) == {"gspi", "cue1", "cue2", "cue3"}
     assert set(again["inter_subject"]) >= {"goal", "relation", "strength"}
     md = (out / "table1.md").read_text()
-    assert "| Humans |" in md and "| inter-subject |" in md and "SYNTHETIC" in md
+    assert "| Synthetic observers |" in md and "| inter-subject |" in md and "SYNTHETIC" in md
+    assert "## Against synthetic observers" in md and "circular" in md
+    assert "human" not in md.lower()
+    # the figures written: scatter.png (x axis: the synthetic observers) and entropy.png (their box)
+    assert set(figures) == {"scatter.png", "entropy.png"}
+    assert "synthetic observers" in figures["scatter.png"] and "Synthetic observers" in figures["entropy.png"]
+    assert not [t for texts in figures.values() for t in texts if "human" in t.lower()]
+
+    # the same responses without the SYNTHETIC line are taken for people's, and called humans
+    real = tmp_path / "real.csv"
+    real.write_text("".join(line for line in csv.read_text().splitlines(True) if not line.startswith("#")))
+    figures.clear()
+    third = evaluate(data / "test", data / "fake_cues", out, humans=real, n_boot=20, **gspi_settings())
+    assert not third["humans"]["synthetic"] and third["humans"]["label"] == "humans"
+    md = (out / "table1.md").read_text()
+    assert "| Humans |" in md and "## Against humans" in md and "synthetic" not in md.lower()
+    assert "humans" in figures["scatter.png"] and "Humans" in figures["entropy.png"]
+    assert not [t for texts in figures.values() for t in texts if "synthetic" in t.lower()]
 
 
 def test_interrupted_evaluation_redoes_only_the_missing_stimulus(data, tmp_path, fake_cues, monkeypatch):

@@ -12,6 +12,7 @@ from flatland_ppl.evaluation.humans import (
     load_human_csv,
     model_human_correlations,
     observer_judgement,
+    response_contradiction,
     simulate_observers,
     spearman_brown,
     write_human_csv,
@@ -179,26 +180,146 @@ def test_inter_subject_correlations(tmp_path):
     assert spearman_brown(0.5) == pytest.approx(2 / 3) and spearman_brown(1.0) == 1.0
 
 
-def test_simulated_observers_approach_the_source(tmp_path):
+def _social_free(rng, n):
+    """Judgements with no probability on "help" or "hinder": no answer drawn from them can contradict itself."""
+    out = {}
+    for stimulus, j in random_judgements(rng, n).items():
+        goals = j.goal_probs.copy()
+        goals[:, [_label("help"), _label("hinder")]] = 0.0
+        out[stimulus] = j._replace(goal_probs=goals / goals.sum(axis=1, keepdims=True))
+    return out
+
+
+def test_simulated_observers_approach_the_source_where_nothing_conflicts(tmp_path):
     """With n subjects each frequency's standard error is <= 0.5 / sqrt(n) (0.0079 for n = 4000): tolerance
-    0.035 is > 4 standard errors. With ``max_goals`` <= 2 the expected response distribution is exactly
+    0.035 is > 4 standard errors. Without lapses and with no probability on social goals no answer can
+    contradict itself, and with ``max_goals`` <= 2 the expected response distribution is exactly
     ``observer_judgement`` (two draws that differ give 1/2 each: q_j^2 + q_j (1 - q_j) = q_j)."""
     n = 4000
-    source = random_judgements(np.random.default_rng(7), 3)
+    source = _social_free(np.random.default_rng(7), 3)
     for settings in ({"temperature": 1.0, "lapse": 0.0, "max_goals": 1},
-                     {"temperature": 0.5, "lapse": 0.2, "max_goals": 2}):
+                     {"temperature": 0.5, "lapse": 0.0, "max_goals": 2}):
         rows = simulate_observers(source, n_subjects=n, seed=8, **settings)
         humans = human_judgements(load_human_csv(write_human_csv(tmp_path / "many.csv", rows, comment="many")))
         for stimulus, j in source.items():
             want = observer_judgement(j, temperature=settings["temperature"], lapse=settings["lapse"])
             for got, expected in zip(humans[stimulus], want):
                 np.testing.assert_allclose(got, expected, atol=0.035)
-        if settings["lapse"] == 0.0:  # T = 1, no lapse: the source judgement itself
+        if settings["temperature"] == 1.0:  # T = 1, no lapse: the source judgement itself
             for stimulus, j in source.items():
                 np.testing.assert_allclose(humans[stimulus].goal_probs, j.goal_probs, atol=0.035)
         else:
             assert any(";" in row["goals"] for row in rows)  # uncertain observers name two labels
     assert model_human_correlations(source, humans)["goals"]["r"] > 0.9
+
+
+def _contradicts(goals0: set, goals1: set, relationship: str) -> bool:
+    """The rule by hand: help and hinder for one agent; any hinder needs adversarial; else any help friendly."""
+    if {"help", "hinder"} <= goals0 or {"help", "hinder"} <= goals1:
+        return True
+    if "hinder" in goals0 | goals1:
+        return relationship != "adversarial"
+    if "help" in goals0 | goals1:
+        return relationship != "friendly"
+    return False
+
+
+def _answers(tmp_path, rows):
+    """(agent 0's labels, agent 1's labels, relationship) per simulated response."""
+    loaded = load_human_csv(write_human_csv(tmp_path / "sim.csv", rows, comment="test"))
+    return [({GENERIC_LABELS[g] for g in r.goals[0]}, {GENERIC_LABELS[g] for g in r.goals[1]},
+             RELATIONS[r.relationship]) for r in loaded.responses]
+
+
+def test_simulated_observers_never_contradict_themselves(tmp_path):
+    rng = np.random.default_rng(3)
+    source = random_judgements(rng, 6)
+    # and three that pull hard towards contradictions: hinder but friendly, help but neutral, help and hinder
+    g = np.full((2, 12), 0.01)
+    g[0, _label("hinder")] = g[1, _label("help")] = 0.9
+    source["stim_hinder_friendly"] = Judgement(g / g.sum(1, keepdims=True), np.array([0.05, 0.9, 0.05]),
+                                               np.ones(3) / 3)
+    source["stim_help_neutral"] = Judgement(np.roll(g, 1, axis=0) / g.sum(1, keepdims=True)[::-1],
+                                            np.array([0.9, 0.05, 0.05]), np.ones(3) / 3)
+    h = np.full((2, 12), 0.01)
+    h[:, [_label("help"), _label("hinder")]] = 0.45
+    source["stim_help_and_hinder"] = Judgement(h / h.sum(1, keepdims=True), np.ones(3) / 3, np.ones(3) / 3)
+    rows = simulate_observers(source, n_subjects=300, seed=4, temperature=3.0, lapse=0.15, max_goals=3)
+    answers = _answers(tmp_path, rows)
+    assert len(answers) == 300 * len(source)
+    assert not [a for a in answers if _contradicts(*a)]
+    assert all(response_contradiction([g0, g1], rel) is None for g0, g1, rel in answers)
+    seen = {(frozenset(g0) & {"help", "hinder"}, frozenset(g1) & {"help", "hinder"}, rel) for g0, g1, rel in answers}
+    assert (frozenset({"hinder"}), frozenset(), "adversarial") in seen  # the consistent answers are all reachable
+    assert (frozenset(), frozenset({"help"}), "friendly") in seen
+    assert (frozenset({"help"}), frozenset({"hinder"}), "adversarial") in seen  # pair_relationship: either hinders
+
+
+def test_simulated_observers_by_hand():
+    """One label per agent, no tempering or lapse: agent 0 hinders (0.9) or goes to red (0.1), agent 1 goes to blue,
+    the pair is friendly (0.9). The consistent answers and their weights: hinder + adversarial 0.9 x 0.05, red +
+    any relationship 0.1; so P(hinder) = 0.045 / 0.145, P(friendly) = 0.09 / 0.145, P(adversarial) = 0.05 / 0.145."""
+    goals = np.zeros((2, 12))
+    goals[0, _label("hinder")], goals[0, _label("self → red")], goals[1, _label("self → blue")] = 0.9, 0.1, 1.0
+    j = Judgement(goals, np.array([0.05, 0.9, 0.05]), np.array([1.0, 0.0, 0.0]))
+    n = 20000
+    rows = simulate_observers({"s": j}, n_subjects=n, seed=0, temperature=1.0, lapse=0.0, max_goals=1)
+    agent0 = [r for r in rows if r["agent"] == 0]
+    freq = {rel: sum(r["relationship"] == rel for r in agent0) / n for rel in RELATIONS}
+    hinder = sum(r["goals"] == "hinder" for r in agent0) / n
+    tol = 4 * 0.5 / np.sqrt(n)
+    assert hinder == pytest.approx(0.045 / 0.145, abs=tol)
+    assert freq["friendly"] == pytest.approx(0.09 / 0.145, abs=tol)
+    assert freq["adversarial"] == pytest.approx(0.05 / 0.145, abs=tol)
+    assert freq["neutral"] == pytest.approx(0.005 / 0.145, abs=tol)
+    assert all(r["goals"] == "self → blue" for r in rows if r["agent"] == 1)
+    assert not any(r["goals"] == "hinder" and r["relationship"] != "adversarial" for r in agent0)
+
+
+def test_simulated_observers_follow_the_consistent_part_of_the_judgement(tmp_path):
+    """The response frequencies equal the judgement's own sampling restricted to consistent answers, computed here
+    by enumerating every (relationship, agent 0's two draws, agent 1's two draws) with its probability."""
+    source = random_judgements(np.random.default_rng(11), 2)
+    settings = {"temperature": 2.0, "lapse": 0.2, "max_goals": 2}
+    n = 6000
+    got = human_judgements(load_human_csv(write_human_csv(
+        tmp_path / "sim.csv", simulate_observers(source, n_subjects=n, seed=12, **settings), comment="test")))
+    pairs = [(a, b) for a in range(12) for b in range(12)]
+    for stimulus, j in source.items():
+        q = observer_judgement(j, temperature=settings["temperature"], lapse=settings["lapse"])
+        goal_w = np.zeros((2, 12))
+        rel_w = np.zeros(3)
+        total = 0.0
+        for r, rel in enumerate(RELATIONS):
+            for a0 in pairs:
+                p0 = q.relationship_probs[r] * q.goal_probs[0, a0[0]] * q.goal_probs[0, a0[1]]
+                g0 = {GENERIC_LABELS[g] for g in a0}
+                for a1 in pairs:
+                    g1 = {GENERIC_LABELS[g] for g in a1}
+                    if _contradicts(g0, g1, rel):
+                        continue
+                    w = p0 * q.goal_probs[1, a1[0]] * q.goal_probs[1, a1[1]]
+                    total += w
+                    rel_w[r] += w
+                    for agent, chosen in enumerate((set(a0), set(a1))):
+                        for g in chosen:
+                            goal_w[agent, g] += w / len(chosen)
+        np.testing.assert_allclose(got[stimulus].relationship_probs, rel_w / total, atol=0.03)
+        np.testing.assert_allclose(got[stimulus].goal_probs, goal_w / total, atol=0.03)
+        np.testing.assert_allclose(got[stimulus].comparison_probs, q.comparison_probs, atol=0.03)  # independent
+
+
+def test_response_contradiction_by_hand():
+    assert response_contradiction([["ball → blue", "help"], ["self → red"]], "friendly") is None
+    assert response_contradiction([["help"], ["hinder"]], "adversarial") is None  # as the generator's truth can be
+    assert response_contradiction([["self → red"], ["approach other"]], "adversarial") is None  # personal goals
+    assert response_contradiction([["hinder"], ["self → red"]], "friendly") == (
+        "agent 0 hinders, which makes the pair adversarial, not friendly")
+    assert response_contradiction([["self → red"], ["help"]], "Neutral") == (
+        "agent 1 helps, which makes the pair friendly, not neutral")
+    assert response_contradiction([["help"], ["self → red"]], "adversarial") is not None
+    assert response_contradiction([["self → red"], ["help", "hinder"]], "adversarial") == (
+        "agent 1 is said both to help and to hinder")
 
 
 def test_observer_judgement_tempers_and_lapses():
@@ -223,6 +344,12 @@ def test_simulate_observers_errors():
         simulate_observers(bad, n_subjects=2, seed=0)
     with pytest.raises(ValueError, match="no judgements"):
         simulate_observers({}, n_subjects=2, seed=0)
+    goals = np.zeros((2, 12))
+    goals[:, GENERIC_LABELS.index("hinder")] = 1.0
+    hostile_friends = {"s": Judgement(goals, np.array([0.0, 1.0, 0.0]), np.ones(3) / 3)}
+    with pytest.raises(ValueError, match="source judgement of 's': every answer it allows contradicts itself"):
+        simulate_observers(hostile_friends, n_subjects=2, seed=0, lapse=0.0)
+    assert len(simulate_observers(hostile_friends, n_subjects=2, seed=0, lapse=0.1)) == 4  # a lapse makes it possible
 
 
 GOOD0 = "stim_1,p1,0,help,friendly,1"
@@ -290,3 +417,30 @@ def test_bad_paths_and_encoding(tmp_path):
     with pytest.raises(HumanDataError, match=re.escape(f"{path}:2: not UTF-8 text")):
         load_human_csv(path)
     assert issubclass(HumanDataError, ValueError)
+
+
+def test_example_script_writes_no_machine_path(tmp_path):
+    """examples/synthetic_humans.py names the GSPI folder without the machine's path, and its observers agree
+    with themselves."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    gspi = tmp_path / "evaluation" / "gspi"
+    gspi.mkdir(parents=True)
+    for stimulus, j in random_judgements(np.random.default_rng(5), 3).items():
+        (gspi / f"{stimulus}.json").write_text(json.dumps(j.to_json()))
+    out = tmp_path / "synthetic.csv"
+    subprocess.run([sys.executable, str(root / "examples" / "synthetic_humans.py"), "--gspi", str(gspi), "--out",
+                    str(out), "--subjects", "20"], check=True, capture_output=True, cwd=tmp_path)
+    text = out.read_text(encoding="utf-8")
+    header = text.splitlines()[0]
+    assert header.startswith("# SYNTHETIC: simulated observers (not people): 20 subjects")
+    assert "from evaluation/gspi with" in header and str(tmp_path) not in text
+    assert not re.search(r"(^|[\s'\"(=])/(work|tmp|root|home|Users)/", text)
+    loaded = load_human_csv(out)
+    assert loaded.synthetic and len(loaded.responses) == 60
+    assert all(response_contradiction([[GENERIC_LABELS[g] for g in gs] for gs in r.goals], RELATIONS[r.relationship])
+               is None for r in loaded.responses)
