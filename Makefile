@@ -2,6 +2,8 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+WEB := flatland_ppl/experiment/web
+JSPSYCH := $(WEB)/node_modules/.package-lock.json
 
 .PHONY: demo test test-all bench setup clean figures
 
@@ -11,22 +13,29 @@ $(STAMP): pyproject.toml setup.py physics/native_build.py $(wildcard physics/nat
 	$(PY) -m pip install --quiet -e '.[test]'
 	@touch $(STAMP)
 
-setup: $(STAMP)
+# jsPsych 8 and its plugins for 'flatland experiment build', as package-lock.json pins them (needs Node.js and npm)
+$(JSPSYCH): $(WEB)/package.json $(WEB)/package-lock.json
+	@command -v npm >/dev/null || { echo "make: the experiment's jsPsych comes from npm: install Node.js and npm"; exit 1; }
+	npm ci --prefix $(WEB) --no-audit --no-fund --loglevel=error
+	@touch $(JSPSYCH)
 
-demo: $(STAMP)
+setup: $(STAMP) $(JSPSYCH)
+
+demo: $(STAMP) $(JSPSYCH)
 	$(VENV)/bin/flatland demo --out demo_output
 
-test: $(STAMP)
-	$(PY) -m pytest -q
+# the experiment's browser test drives the system's Chromium (tools/ensure-chromium installs Debian's package)
+test: $(STAMP) $(JSPSYCH)
+	chromium="$$(tools/ensure-chromium)" && FLATLAND_CHROMIUM="$$chromium" $(PY) -m pytest -q
 
-test-all: $(STAMP)
-	$(PY) -m pytest -q -m ''
+test-all: $(STAMP) $(JSPSYCH)
+	chromium="$$(tools/ensure-chromium)" && FLATLAND_CHROMIUM="$$chromium" $(PY) -m pytest -q -m ''
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
 
 clean:
-	rm -rf $(VENV) demo_output *.egg-info
+	rm -rf $(VENV) demo_output *.egg-info $(WEB)/node_modules
 
 figures: $(STAMP)
 	$(VENV)/bin/flatland demo --out docs/demo

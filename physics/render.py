@@ -63,7 +63,7 @@ from .world import Frames
 
 __all__ = [
     "GIF_MAX_FPS", "PALETTES", "Layout", "PeoplePalette", "default_keyframe_indices", "frame_layout", "frame_time",
-    "label_boxes", "palette_colours", "people_palette", "pixel_coordinates", "render_frames", "save_keyframes",
+    "label_boxes", "landmark_tint", "palette_colours", "people_palette", "pixel_coordinates", "render_frames", "save_keyframes",
     "write_video",
 ]
 
@@ -111,6 +111,12 @@ def people_palette() -> PeoplePalette:
     agent by: "pink", "light blue"), and the objects' grey. For anything shown beside the videos (e.g. a
     response form's colour swatches)."""
     return _PEOPLE
+
+
+def landmark_tint(colour: str) -> str:
+    """The ``#rrggbb`` a landmark of ``colour`` is drawn in (its pastel tint on the floor), for swatches beside a
+    video that match what the video shows."""
+    return "#{:02x}{:02x}{:02x}".format(*_blend(_rgb(colour), _FLOOR, _LANDMARK_ALPHA))
 
 
 def palette_colours(scene: SceneSpec, palette: str = "scene") -> tuple[tuple[str, ...], tuple[str, ...]]:

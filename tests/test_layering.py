@@ -91,4 +91,5 @@ def test_at_most_six_modules_beside_the_subpackages():
     modules = sorted(p.name for p in PACKAGE.glob("*.py"))
     assert len(modules) <= 6, modules
     subpackages = sorted(p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists())
-    assert subpackages == ["agents", "cli", "evaluation", "gspi", "inference", "models", "physics", "results"]
+    assert subpackages == ["agents", "cli", "evaluation", "experiment", "gspi", "inference", "models", "physics",
+                           "results"]

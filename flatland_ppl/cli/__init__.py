@@ -18,9 +18,11 @@ import sys
 from flatland_ppl.cli.compare import add_compare
 from flatland_ppl.cli.demo import add_demo
 from flatland_ppl.cli.evaluate import add_evaluate, add_train_cues
+from flatland_ppl.cli.experiment import add_experiment
 from flatland_ppl.cli.generate import add_generate
 from flatland_ppl.cli.infer import add_infer
 from flatland_ppl.cli.options import HelpFormatter
+from flatland_ppl.cli.view import add_view
 from flatland_ppl.cli.world import add_import, add_layouts, add_render, add_simulate
 from flatland_ppl.errors import FlatlandError
 
@@ -44,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"flatland-ppl {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (add_simulate, add_render, add_import, add_generate, add_infer, add_layouts, add_demo,
-                add_train_cues, add_evaluate, add_compare):
+                add_train_cues, add_evaluate, add_compare, add_view, add_experiment):
         add(sub)
     return parser
 
