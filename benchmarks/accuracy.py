@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results_io import save_result
+from results_io import GSPI, paper_figure, save_result
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
 from flatland_ppl.gspi.run import run_exact
@@ -86,14 +86,14 @@ def main(args):
         "relation_correlation": float(np.corrcoef(rel_p, rel_t)[0, 1]),
         "strength_correlation": float(np.corrcoef(diff_e, diff_t)[0, 1]),
         "strength_comparison_accuracy": float(np.mean(cmp_hit)),
-        "paper_humans_vs_ground_truth": {"goal": 0.73, "relation": 0.77, "strength": 0.71},
+        "paper_humans_vs_ground_truth": paper_figure("table1_humans_vs_truth"),  # benchmarks/data/paper_figures.json
         "seconds_per_stimulus_mean": float(np.mean([r["seconds"] for r in rows])),
         "settings": {"beta": args.beta, "simulations": args.simulations, "depth": args.depth, "stride": args.stride,
                      "model": args.model},
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "command": f"benchmarks/accuracy.py --n {args.n} --workers {args.workers} --stride {args.stride}",
     }
-    save_result("accuracy", result)
+    save_result("accuracy", result, measures=GSPI)
     print(json.dumps(result, indent=1))
 
 

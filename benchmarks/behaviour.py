@@ -22,7 +22,7 @@ import time
 from multiprocessing import get_context
 
 import numpy as np
-from results_io import save_result
+from results_io import AGENTS, save_result
 
 from flatland_ppl.agents.episodes import run_episode
 from flatland_ppl.agents.generator import GeneratorConfig, sample_setup, stimulus_seed
@@ -81,7 +81,7 @@ def main(args):
     result["seconds"] = time.perf_counter() - t0
     result["machine"] = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
     result["command"] = f"benchmarks/behaviour.py --neutral {args.neutral} --social {args.social} --workers {args.workers}"
-    save_result("behaviour", result)
+    save_result("behaviour", result, measures=AGENTS)
     print(json.dumps(result, indent=1))
 
 

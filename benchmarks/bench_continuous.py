@@ -13,7 +13,7 @@ import shutil
 import time
 from pathlib import Path
 
-from results_io import save_result
+from results_io import GSPI, save_result
 
 from flatland_ppl.agents.generator import demo_stimulus
 from flatland_ppl.gspi.continuous import continuous_likelihood, run_continuous
@@ -63,7 +63,7 @@ def main(args):
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "command": f"benchmarks/bench_continuous.py --workers {args.workers} --levels {args.levels}",
     }
-    save_result("continuous_speed", out)
+    save_result("continuous_speed", out, measures=GSPI)
     print(json.dumps(out, indent=1))
 
 

@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from results_io import save_result
+from results_io import PACKAGE, save_result
 
 HERE = Path(__file__).parent
 ROOT = HERE.parent
@@ -82,7 +82,7 @@ def main(args):
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "command": f"benchmarks/bench_grid.py --workers {args.workers} --repeat {args.repeat}",
     }
-    save_result("grid_speed", result)
+    save_result("grid_speed", result, measures=PACKAGE)
     print(json.dumps(result, indent=1))
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import jax
 import numpy as np
-from results_io import save_result
+from results_io import GSPI, save_result
 
 from flatland_ppl.agents.generator import demo_stimulus
 from flatland_ppl.gspi.contraction import log_likelihood_grid
@@ -64,7 +64,7 @@ def main(args):
         "command": f"benchmarks/bench_gspi.py --workers {args.workers} --simulations {args.simulations} "
                    f"--depth {args.depth} --stride {args.stride} --model {args.model}",
     }
-    save_result("gspi_speed", out)
+    save_result("gspi_speed", out, measures=GSPI)
     print(json.dumps(out, indent=1))
 
 

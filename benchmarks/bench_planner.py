@@ -12,7 +12,7 @@ import os
 import platform
 import time
 
-from results_io import save_result
+from results_io import AGENTS, save_result
 
 from flatland_ppl.agents.episodes import run_episode
 from flatland_ppl.agents.generator import GeneratorConfig, sample_setup, stimulus_seed
@@ -60,7 +60,7 @@ def main(args):
         "rows": rows,
         "command": f"benchmarks/bench_planner.py --stimuli {args.stimuli} --seed {args.seed}",
     }
-    save_result("planner", result)
+    save_result("planner", result, measures=AGENTS)
     print(json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=1))
 
 

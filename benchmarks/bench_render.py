@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results_io import save_result
+from results_io import PHYSICS, save_result
 
 from flatland_ppl.physics import DEFAULT_PARAMS, default_scene, rollout
 from flatland_ppl.physics.render import render_frames, write_video
@@ -90,7 +90,7 @@ def main(args: list[str] | None = None) -> int:
               "total_cold": render_times[0] + encode_times[0],
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
               "command": "benchmarks/bench_render.py " + " ".join(args or [])}
-    save_result("render", result)
+    save_result("render", result, measures=PHYSICS)
     return 0
 
 

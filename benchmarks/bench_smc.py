@@ -25,7 +25,7 @@ from pathlib import Path
 
 import jax
 import numpy as np
-from results_io import save_result
+from results_io import GSPI, save_result
 
 from flatland_ppl.agents.generator import demo_stimulus
 from flatland_ppl.gspi.model_file import load_model_file
@@ -99,7 +99,7 @@ def main(args):
         "command": f"benchmarks/bench_smc.py --workers {args.workers} --particles {args.particles}"
                    + (f" --model {args.model} --name {args.name}" if args.model else ""),
     }
-    save_result(args.name, out)
+    save_result(args.name, out, measures=GSPI)
     print(json.dumps(out, indent=1))
 
 

@@ -140,7 +140,7 @@ print(json.dumps({"steps": len(steps), "seconds": seconds, "seconds_per_step": s
 
 def main(argv=None):
     sys.path.insert(0, str(HERE))
-    from results_io import head_commit, save_result, worktree
+    from results_io import PACKAGE, head_commit, save_result, worktree
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--before", default="ca8f0ee", help="the commit before the change (default ca8f0ee)")
@@ -168,7 +168,7 @@ def main(argv=None):
     print("profile of the tables ...", flush=True)
     result["tables_profile"] = run(after, PROFILE)
     print(result["tables_profile"], flush=True)
-    print(f"wrote {save_result('speed', result)}")
+    print(f"wrote {save_result('speed', result, measures=PACKAGE)}")
 
 
 if __name__ == "__main__":

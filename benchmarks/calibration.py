@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results_io import save_result
+from results_io import EVALUATION, save_result
 
 from flatland_ppl.evaluation.calibration import (
     pit_values,
@@ -128,7 +128,7 @@ def main(args):
     }
     if args.issue:
         result["issue"] = args.issue
-    save_result(args.result_name or result_name(args.model), result)
+    save_result(args.result_name or result_name(args.model), result, measures=EVALUATION)
     for name in names:
         t = tests[name]
         print(f"{name:24s} KS p = {t['ks_p']:.3f}  chi2 p = {t['chi2_p']:.3f}  pot_c p = {t['pot_c_p']:.3f}")

@@ -386,7 +386,7 @@ def main(argv=None):
     from tqdm import tqdm
 
     sys.path.insert(0, str(HERE))
-    from results_io import head_commit, save_result, worktree
+    from results_io import PACKAGE, head_commit, save_result, worktree
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--before", default="06d5abd", help="the commit before the fixes (default 06d5abd)")
@@ -411,7 +411,7 @@ def main(argv=None):
         print(f"{r['defect']:>2}  {r['case']:<45} before: {r['before'][:60]:<60} after: {r['after']}")
     print(f"{failed_before} of {len(rows)} cases fail before the fixes; {refused_after} of {len(rows)} are refused "
           f"after")
-    print(f"wrote {save_result('defects', payload)}")
+    print(f"wrote {save_result('defects', payload, measures=PACKAGE)}")
 
 
 if __name__ == "__main__":

@@ -398,7 +398,7 @@ def fuzz(counts: dict, *, seed: int, work: Path, progress: bool = True) -> dict:
 
 
 def main(args):
-    from results_io import save_result
+    from results_io import PACKAGE, save_result
 
     started = time.perf_counter()
     work = Path(args.work or tempfile.mkdtemp(prefix="flatland_fuzz_"))
@@ -411,7 +411,7 @@ def main(args):
                "seconds": time.perf_counter() - started}
     print(json.dumps({k: {o: v[o] for o in ("n", "accepted", "rejected", "unnamed", "uncaught", "hang")}
                       for k, v in result.items()}, indent=1))
-    print(f"wrote {save_result('fuzz', payload)}; failing inputs kept in {work}")
+    print(f"wrote {save_result('fuzz', payload, measures=PACKAGE)}; failing inputs kept in {work}")
 
 
 if __name__ == "__main__":

@@ -99,10 +99,10 @@ def main(args):
               "kills": kills, "uninterrupted_seconds": {"train-cues": train_seconds, "evaluate": eval_seconds},
               "same_cue_models": same_cues, "same_table1": same_table, "work": str(root)}
     sys.path.insert(0, str(HERE))
-    from results_io import save_result
+    from results_io import PACKAGE, save_result
 
     print(json.dumps({k: v for k, v in result.items() if k != "work"}, indent=1))
-    print(f"wrote {save_result('kill_resume', result)}")
+    print(f"wrote {save_result('kill_resume', result, measures=PACKAGE)}")
     return 0 if same_cues and same_table else 1
 
 

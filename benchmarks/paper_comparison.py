@@ -22,7 +22,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from results_io import save_result
+from results_io import EVALUATION, paper_figure, save_result
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
 from flatland_ppl.evaluation.cues import train_cue_models
@@ -31,7 +31,6 @@ from flatland_ppl.settings import Execution, SearchBudget
 
 HERE = Path(__file__).parent
 ROOT = HERE.parent
-PAPER_HUMANS_VS_TRUTH = {"goal": 0.73, "relation": 0.77, "strength": 0.71}  # as quoted in issue #4
 
 
 def main(args):
@@ -56,11 +55,12 @@ def main(args):
     save_result("paper_comparison", {
         "against_truth": table["against_truth"], "against_humans": table["against_humans"],
         "inter_subject": table["inter_subject"], "humans": {**table["humans"], "file": str(humans.relative_to(ROOT))},
-        "paper_humans_vs_ground_truth": PAPER_HUMANS_VS_TRUTH, "n_test": table["n_stimuli"], "n_train": args.train,
+        "paper_humans_vs_ground_truth": paper_figure("table1_humans_vs_truth"),  # benchmarks/data/paper_figures.json
+        "n_test": table["n_stimuli"], "n_train": args.train,
         "gspi_settings": table["gspi_settings"],
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "command": f"benchmarks/paper_comparison.py --test {args.test} --workers {args.workers}",
-    })
+    }, measures=[*EVALUATION, "examples/synthetic_humans.py"])
     print((docs / "table1.md").read_text())
 
 

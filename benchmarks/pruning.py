@@ -22,7 +22,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-from results_io import save_result
+from results_io import GSPI, save_result
 from tqdm import tqdm
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
@@ -141,7 +141,7 @@ def main(args):
            "rows": rows,
            "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
            "model": "models/gspi.py", "command": f"benchmarks/pruning.py --n {args.n} --workers {args.workers}"}
-    save_result("pruning", out)
+    save_result("pruning", out, measures=GSPI)
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
 
 

@@ -1,19 +1,107 @@
-"""Write benchmarks/RESULTS.md from the JSON files the benchmark scripts leave in benchmarks/results/.
+"""Write benchmarks/RESULTS.md from the JSON files the benchmark scripts leave in benchmarks/results/, and the
+README's measured figures (``benchmarks/readme_figures.py``).
 
-Nothing in RESULTS.md is typed by hand: each table is read from a results file, which names the command and
-the machine that produced it.   Usage:  .venv/bin/python benchmarks/report.py
+Nothing in RESULTS.md is typed by hand: each table is read from a results file, which names the command, the
+machine and the commit that produced it; the paper's figures come from benchmarks/data/paper_figures.json. Each
+section says when it was measured and whether the code it measures has changed since (then it is STALE, with the
+command that regenerates it; ``benchmarks/run_all.py --stale`` reruns those).   Usage:  .venv/bin/python
+benchmarks/report.py
 """
 
 import json
 from pathlib import Path
 
+import readme_figures
+import results_io
+from results_io import paper_figure, paper_figures, state
+from run_all import BENCHMARKS, command
+
 HERE = Path(__file__).parent
 RESULTS = HERE / "results"
+# results measured on an earlier commit on purpose (the code before a fix): never compared with the code now
+HISTORIC = {"fuzz_before_fixes": "f2c0739"}
 
 
 def load(name):
     path = RESULTS / name
     return json.loads(path.read_text()) if path.exists() else None
+
+
+def rerun(name: str) -> str:
+    """The command that regenerates benchmarks/results/<name>.json: run_all.py's, else the one it recorded."""
+    return command(name) if name in BENCHMARKS else (state(name).command or "(no command recorded)")
+
+
+def when(name: str) -> tuple[str, str]:
+    """(the state of a results file in a word or two, a sentence on when it was measured and whether it still holds)."""
+    if name in HISTORIC:
+        return "historic", (f"Measured on the code of commit {HISTORIC[name]} on purpose (before the fixes); not "
+                            "compared with the code now, and not rerun by run_all.py.")
+    s = state(name)
+    at = f"`{s.commit}`" + (" with uncommitted changes to the code it measures" if s.dirty else "")
+    if s.state == "fresh":
+        return "fresh", f"*Measured at {at} ({s.date}); the code it measures is unchanged since.*"
+    if s.state == "stale":
+        changed = f" ({', '.join(s.changed[:5])}{', …' if len(s.changed) > 5 else ''})" if s.changed else ""
+        return "**STALE**", (f"**STALE: the code it measures changed since {at} ({s.date}){changed}; rerun "
+                             f"`{rerun(name)}`.**")
+    if s.state == "unrecorded":
+        return "not recorded", (f"**Not recorded** (measured before provenance was kept: its commit and code are "
+                                f"unknown); rerun `{rerun(name)}`.")
+    if s.state == "unknown":
+        return "unknown", f"*Measured at {at} ({s.date}); whether its code changed since is unknown (no git here).*"
+    return "missing", f"Not measured: run `{rerun(name)}`."
+
+
+def with_provenance(name: str, rows: list[str]) -> list[str]:
+    """A section's rows with the line on when it was measured under its heading."""
+    if not rows:
+        return rows
+    line = when(name)[1]
+    return [rows[0], "", line, *rows[1:]] if rows[0].startswith("#") else [line, "", *rows]
+
+
+def summary_table() -> list[str]:
+    names = list(dict.fromkeys([*BENCHMARKS, *sorted(p.stem for p in RESULTS.glob("*.json"))]))
+    readme = {}
+    for region, (result, _) in readme_figures.FIGURES.items():
+        readme.setdefault(result, []).append(region)
+    rows = ["| results file | measured at | state | README figures | command that regenerates it |",
+            "|---|---|---|---|---|"]
+    for name in names:
+        word = when(name)[0]
+        s = state(name)
+        at = HISTORIC.get(name) or (f"`{s.commit}`{' (dirty)' if s.dirty else ''}, {s.date}" if s.commit else "—")
+        cmd = "—" if name in HISTORIC else f"`{rerun(name)}`"
+        rows.append(f"| {name}.json | {at} | {word} | {', '.join(readme.get(name, []))} | {cmd} |")
+    return rows
+
+
+def section_paper_figures():
+    data = paper_figures()
+    figures, judges = data["figures"], ("gspi", "cue1", "cue2", "cue3")
+    models, truth = figures["table1_humans_vs_models"], figures["table1_humans_vs_truth"]
+    rows = ["## The paper's own figures", "", f"From `{results_io.PAPER_FIGURES.relative_to(HERE.parent)}` "
+            f"({data['paper']['cite']}, *{data['paper']['title']}*): people's responses in the paper, not measured "
+            f"here. {models['cited']}: {models['what']}; the last column, {truth['what']}.", "",
+            "| judgement | " + " | ".join(JUDGE_NAMES[j] for j in judges) + " | ground truth |",
+            "|---|---|---|---|---|---|"]
+    for judgement, row in models["values"].items():
+        rows.append(f"| {judgement} | " + " | ".join(fmt(row[j]) for j in judges)
+                    + f" | {fmt(truth['values'][judgement])} |")
+    rows += ["", "| figure | where in the paper | values |", "|---|---|---|"]
+    for key, figure in figures.items():
+        if key not in ("table1_humans_vs_models", "table1_humans_vs_truth"):
+            rows.append(f"| {figure['what']} | {figure['cited']} | {_flat(figure['values'])} |")
+    return rows + [""]
+
+
+def _flat(values):
+    """A figure's values on one line: "goal: r 0.83, sd 0.02; relation: ..."."""
+    def one(v):
+        return fmt(v) if isinstance(v, float) else str(v)
+    return "; ".join(f"{k.replace('_', ' ')}: " + ", ".join(f"{kk} {one(vv)}" for kk, vv in v.items())
+                     if isinstance(v, dict) else f"{k.replace('_', ' ')} {one(v)}" for k, v in values.items())
 
 
 def fmt(x, digits=2):
@@ -64,12 +152,12 @@ def section_behaviour(r):
 def section_accuracy(r):
     if not r:
         return []
-    p = r["paper_humans_vs_ground_truth"]
+    p = paper_figure("table1_humans_vs_truth")
     return ["## GSPI accuracy against ground truth (issue #4)", "",
             f"`{r['command']}` on {r['machine']}; {r['n_stimuli']} held-out generated stimuli, model "
             f"`{r['settings']['model']}`, β = {r['settings']['beta']}, {r['settings']['simulations']} MCTS "
             f"simulations of depth {r['settings']['depth']} per query.", "",
-            "| measure | GSPI | paper: humans vs ground truth |", "|---|---|---|",
+            "| measure | GSPI | paper (Table 1): humans vs ground truth |", "|---|---|---|",
             f"| goal: r(posterior over 12 labels, true label) | {fmt(r['goal_correlation'])} | {p['goal']} |",
             f"| goal: MAP label accuracy | {fmt(r['goal_map_accuracy'])} | |",
             f"| relation: MAP accuracy | {fmt(r['relation_accuracy'])} | |",
@@ -184,7 +272,7 @@ def section_paper(r):
     synthetic = bool((r.get("humans") or {}).get("synthetic", True))  # the shipped responses are simulated
     who = "synthetic observers" if synthetic else "humans"
     names = {"gspi": "GSPI", "cue1": "Cue-1", "cue2": "Cue-2", "cue3": "Cue-3", "humans": who}
-    p = r["paper_humans_vs_ground_truth"]
+    p = paper_figure("table1_humans_vs_truth")
     rows = ["## The paper's comparison: GSPI against cue-based models (issue #6)", "",
             f"`{r['command']}` on {r['machine']}; {r['n_test']} held-out test stimuli, cue models trained on "
             f"{r['n_train']} other generated stimuli. Table 1 in full (Brier scores, entropies) and the Figure-3 "
@@ -195,7 +283,7 @@ def section_paper(r):
         rows.append(f"| {names.get(key, key)} | {fmt(row['goal_r'])} | {fmt(row['relation_r'])} | "
                     f"{fmt(row['strength_r'])} | {fmt(row['goal_accuracy'])} | {fmt(row['relation_accuracy'])} | "
                     f"{fmt(row['strength_accuracy'])} |")
-    rows.append(f"| paper: humans vs ground truth | {p['goal']} | {p['relation']} | {p['strength']} | | | |")
+    rows.append(f"| paper (Table 1): humans vs ground truth | {p['goal']} | {p['relation']} | {p['strength']} | | | |")
     if r.get("against_humans"):
         if synthetic:
             rows += ["", f"Against the **synthetic** responses of `{r['humans']['file']}`: simulated observers made "
@@ -345,7 +433,8 @@ def section_fuzz(r):
              "default), so an endless loop is a rejection, not a hang."]
     before = load("fuzz_before_fixes.json")
     if before:
-        rows += ["", f"Before the fixes (`{before['command']}`, the same mutator, commit f2c0739): " + "; ".join(
+        rows += ["", f"Before the fixes (`{before['command']}`, the same mutator, commit "
+                 f"{HISTORIC['fuzz_before_fixes']}; {when('fuzz_before_fixes')[0]}): " + "; ".join(
             f"{kind} {t['uncaught']} uncaught and {t['hang']} hangs of {t['n']}" for kind, t in before["kinds"].items())
             + ". Examples: " + "; ".join(e for t in before["kinds"].values() for v in t["examples"].values()
                                        for e in v[:1]) + "."]
@@ -370,6 +459,32 @@ def section_defects(r):
                  f"{', '.join(map(str, sorted({c['defect'] for c in r['cases'] if c['before'] != 'refused'})))} "
                  "has at least one case that failed before."]
     return rows + [""]
+
+
+def section_experiment_selection(r):
+    if not r:
+        return []
+    s = r["summary"]
+    a, d = s["ambiguity"], s["separation"]
+    return ["### Choosing the experiment's stimuli from a generated pool (issue #17)", "",
+            f"`.venv/bin/python benchmarks/experiment_selection.py --workers 2`: `flatland experiment select` chose "
+            f"{r['n']} of {r['n_pool']} generated stimuli (seed {r['pool_seed']}, which chose no setting) for variety, "
+            f"GSPI's ambiguity and the separation of GSPI from the cue models ({', '.join(r['cue_models'])}). "
+            f"Strata of the ground truth covered: {s['strata_covered']} of {s['strata_in_pool']}; GSPI's ambiguity "
+            f"(mean normalised entropy) {a['chosen_mean']:.3f} chosen against {a['pool_mean']:.3f} in the pool; "
+            f"separation (Jensen–Shannon, bits) {d['chosen_mean']:.3f} against {d['pool_mean']:.3f}. What was chosen "
+            "and why, pick by pick: [docs/experiment/selection/report.md](../docs/experiment/selection/report.md).",
+            ""]
+
+
+def section_known_bugs(r):
+    if not r:
+        return []
+    return ["### Plausible bugs in what users read, each against the default tests (issue #18)", "",
+            f"`.venv/bin/python benchmarks/known_bugs.py`: {r['what']}. Caught by the tests before issue #18's tests: "
+            f"**{r['caught']['before']} of {r['n_bugs']}**; with them: **{r['caught']['after']} of {r['n_bugs']}** "
+            f"(the issue's four kinds all caught: {'yes' if r['issue_kinds_all_caught_after'] else 'no'}).", "",
+            r["table"].rstrip(), ""]
 
 
 def section_speed(r):
@@ -413,30 +528,72 @@ def section_kill_resume(r):
             f"{'yes' if r['same_table1'] else '**no**'}.", ""]
 
 
+def section_mutation(r):
+    """Mutation testing (issue #18): the score per module from mutmut's verdicts, every surviving mutant with its
+    diff, and every mutant argued equivalent with the argument (benchmarks/mutation.py)."""
+    if not r:
+        return []
+    machine = r.get("provenance", {}).get("machine", {})
+    rows = ["## Mutation testing (issue #18)", "",
+            f"`{r['command']}` with {r['tool']} on {machine.get('cores', '?')} cores, {r['children']} mutant at a "
+            "time: mutmut's own verdict of every mutant of the modules whose output users read, each tested with "
+            "the tests that check that module's answers (named below; slow end-to-end runs left out). Killed = "
+            "mutmut's `killed`, `timeout` or `segfault`; surviving = `survived`, `no tests` (no selected test calls "
+            "the function) or `suspicious`. Equivalent mutants (no input tells them from the code) are reviewed in "
+            f"`{r['equivalent_file']}`, each with its argument. **Score = killed / (mutants − equivalent − not "
+            "checked).**", "",
+            "| module | mutants | killed | surviving | equivalent | not checked | score | minutes | tests |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for name, m in r["modules"].items():
+        scored = "" if m["scored_mutants"] == ["all"] else f" ({', '.join(m['scored_mutants'])})"
+        tests = ", ".join(f"`{t.removeprefix('tests/')}`" for t in m["tests"])
+        left_out = f"; not: {', '.join(m['tests_left_out'])}" if m["tests_left_out"] else ""
+        score = "—" if m["score"] is None else f"**{m['score']:.1%}**"
+        rows.append(f"| `{m['module']}`{scored} | {m['total']} | {m['killed']} | {m['surviving']} | "
+                    f"{m['equivalent']} | {m['not_checked']} | {score} | {r['seconds'].get(name, 0) / 60:.0f} | "
+                    f"{tests}{left_out} |")
+    total = {k: sum(m[k] for m in r["modules"].values()) for k in ("total", "killed", "equivalent", "not_checked")}
+    scored = total["total"] - total["equivalent"] - total["not_checked"]
+    if scored:
+        rows.append(f"| all | {total['total']} | {total['killed']} | "
+                    f"{sum(m['surviving'] for m in r['modules'].values())} | {total['equivalent']} | "
+                    f"{total['not_checked']} | **{total['killed'] / scored:.1%}** | "
+                    f"{sum(r['seconds'].values()) / 60:.0f} | |")
+    for key, title in (("surviving_mutants", "Surviving mutants"), ("equivalent_mutants", "Equivalent mutants")):
+        listed = [(m["module"], x) for m in r["modules"].values() for x in m[key]]
+        rows += ["", f"### {title} ({len(listed)})", ""]
+        if not listed:
+            rows.append("None.")
+        for module, x in listed:
+            why = f" — {x['why']}" if key == "equivalent_mutants" else ""
+            rows += [f"- `{module}` `{x['function']}` ({x['status']}, `{x['mutant'].rsplit('.', 1)[-1]}`){why}",
+                     "", "  ```diff", *["  " + line.replace("\r", "\\r") for line in x["diff"].split("\n")], "  ```"]
+    return rows + [""]
+
+
+SECTIONS = [  # (results file, the section written from it), in the order of RESULTS.md
+    ("render", section_render), ("planner", section_planner), ("behaviour", section_behaviour),
+    ("gspi_speed", section_gspi_speed), ("accuracy", section_accuracy), ("smc_speed", section_smc_speed),
+    ("smc_speed_paper", section_smc_speed), ("pruning", section_pruning), ("continuous_speed", section_continuous),
+    ("paper_comparison", section_paper), ("calibration", section_calibration), ("robustness", section_robustness),
+    ("grid_speed", section_grid_speed), ("calibration_robust", section_calibration),
+    ("scene_families", section_scene_families), ("fuzz", section_fuzz), ("defects", section_defects),
+    ("kill_resume", section_kill_resume), ("speed", section_speed), ("known_bugs", section_known_bugs), ("experiment_selection", section_experiment_selection), ("mutation", section_mutation),
+]
+
+
 def main():
     lines = ["# Benchmark results", "", "Generated by `benchmarks/report.py` from `benchmarks/results/*.json`; each "
-             "section names the command that produced it. Speed is measured here, never in tests.", ""]
-    lines += section_render(load("render.json"))
-    lines += section_planner(load("planner.json"))
-    lines += section_behaviour(load("behaviour.json"))
-    lines += section_gspi_speed(load("gspi_speed.json"))
-    lines += section_accuracy(load("accuracy.json"))
-    lines += section_smc_speed(load("smc_speed.json"))
-    lines += section_smc_speed(load("smc_speed_paper.json"))
-    lines += section_pruning(load("pruning.json"))
-    lines += section_continuous(load("continuous_speed.json"))
-    lines += section_paper(load("paper_comparison.json"))
-    lines += section_calibration(load("calibration.json"))
-    lines += section_robustness(load("robustness.json"))
-    lines += section_grid_speed(load("grid_speed.json"))
-    lines += section_calibration(load("calibration_robust.json"))
-    lines += section_scene_families(load("scene_families.json"))
-    lines += section_fuzz(load("fuzz.json"))
-    lines += section_defects(load("defects.json"))
-    lines += section_kill_resume(load("kill_resume.json"))
-    lines += section_speed(load("speed.json"))
+             "section names the command that produced it, the commit it was measured at, and whether the code it "
+             "measures has changed since (STALE: rerun it; `.venv/bin/python benchmarks/run_all.py --stale` reruns "
+             "every stale one). Speed is measured here, never in tests.", "", *summary_table(), ""]
+    for name, section in SECTIONS:
+        lines += with_provenance(name, section(load(f"{name}.json")))
+    lines += section_paper_figures()
     (HERE / "RESULTS.md").write_text("\n".join(lines))
     print(f"wrote {HERE / 'RESULTS.md'}")
+    if readme_figures.write():
+        print(f"rewrote the figures of {readme_figures.README.name}")
 
 
 if __name__ == "__main__":

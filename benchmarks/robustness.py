@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results_io import save_result
+from results_io import EVALUATION, save_result
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
 from flatland_ppl.agents.mismatch import Mismatch
@@ -214,7 +214,7 @@ def main(args):
     print(json.dumps({"conditions": result["conditions"], "ideal": result.get("ideal"), "checks": result["checks"]},
                      indent=1))
     if args.report:
-        save_result("robustness", result)
+        save_result("robustness", result, measures=[*EVALUATION, "benchmarks/models/**"])
         plot(result, ROOT / "docs" / "results" / "robustness.png")
     return result
 

@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results_io import save_result
+from results_io import EVALUATION, save_result
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
 from flatland_ppl.evaluation.cues.train import train_cue_models
@@ -124,11 +124,11 @@ def main(args):
               "simulations": args.simulations, "depth": args.depth, "objects": {}, "chase": None}
     for n in args.objects:
         result["objects"][str(n)] = objects_arm(n, args, root)
-        save_result(args.result_name, result)
+        save_result(args.result_name, result, measures=EVALUATION)
     if args.chases:
         result["chase"] = chase_arm(args, root)
     result["seconds"] = time.perf_counter() - started
-    print(f"wrote {save_result(args.result_name, result)}")
+    print(f"wrote {save_result(args.result_name, result, measures=EVALUATION)}")
 
 
 if __name__ == "__main__":

@@ -1,9 +1,11 @@
 """Every world command with tiny settings, the conventions of the command line (--version, defaults in --help,
 one meaning of --out, --quiet, a closed pipe), and bad input -> one line, exit status 2."""
 
+import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -47,12 +49,38 @@ def test_render_labels_can_be_hidden(tmp_path):
     assert not np.array_equal(labelled, bare)
 
 
-def test_demo_quick(tmp_path):
+def test_demo_quick(tmp_path, capsys):
+    """The quick demo (1 s of the default stimulus) shows who is stronger, not yet who hinders: GSPI must read
+    purple (45) as stronger than orange (20)."""
     assert main(["demo", "--out", str(tmp_path), "--quick"]) == 0
     for name in ("stimulus.npz", "stimulus.mp4", "keyframes.png", "gspi/summary.json", "gspi/posterior.png",
                  "gspi/timeline.png", "gspi/posterior.nc"):
         assert (tmp_path / name).stat().st_size > 0
-    assert load_stimulus(tmp_path / "stimulus.npz").ground_truth["relationship"] == "adversarial"
+    truth = load_stimulus(tmp_path / "stimulus.npz").ground_truth
+    assert truth["relationship"] == "adversarial" and truth["strengths"] == [20.0, 45.0]
+    strength = json.loads((tmp_path / "gspi" / "summary.json").read_text())["strength"]
+    assert strength["pair"] == ["orange", "purple"] and strength["p_weaker"] > 0.99
+    assert strength["expected_difference"] == pytest.approx(20.0 - 45.0, abs=0.5)
+    assert any(line.startswith("purple stronger p = 1.00") for line in capsys.readouterr().out.splitlines())
+
+
+def test_gspi_reads_the_demo_stimulus(tmp_path, capsys):
+    """The shipped demo stimulus (10 s: orange brings the ball to blue; purple, stronger, hinders it), inferred with
+    the paper's model file and a tiny planner: orange 'ball → blue', purple 'hinder', adversarial, purple stronger."""
+    from flatland_ppl.models import __file__ as models_init
+
+    stimulus = Path(__file__).parents[2] / "docs" / "demo" / "stimulus.npz"
+    assert main(["infer", str(stimulus), "--model", str(Path(models_init).parent / "gspi.py"), "--out",
+                 str(tmp_path), "--simulations", "6", "--depth", "2", "--draws", "50", "--no-view"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert {name: a["map_goal"] for name, a in summary["agents"].items()} == {"orange": "ball → blue",
+                                                                            "purple": "hinder"}
+    assert summary["agents"]["purple"]["goal_probs"]["hinder"] > 0.99
+    assert summary["map_relationship"] == "adversarial" and summary["relationship"]["adversarial"] > 0.99
+    assert summary["strength"]["p_weaker"] > 0.99 and summary["strength"]["expected_difference"] < -20.0
+    printed = capsys.readouterr().out.splitlines()
+    assert "orange–purple: adversarial p = 1.00" in printed
+    assert any(line.startswith("purple stronger p = 1.00") for line in printed)
 
 
 def test_layouts_lists_catalogue(capsys):

@@ -12,10 +12,20 @@ import flatland_ppl.evaluation.evaluate as ev
 from flatland_ppl.agents.generator import GeneratorConfig, generate
 from flatland_ppl.cli import main
 from flatland_ppl.evaluation.evaluate import evaluate
-from flatland_ppl.evaluation.metrics import brier, check_judgement, expected_comparison, pearson, score, truth_judgement
+from flatland_ppl.evaluation.metrics import (
+    accuracy,
+    brier,
+    check_judgement,
+    entropy_bits,
+    expected_comparison,
+    pearson,
+    score,
+    truth_judgement,
+)
 from flatland_ppl.evaluation.targets import Judgement, Targets, true_targets
 from flatland_ppl.physics.stimulus import load_stimulus
 from flatland_ppl.settings import Execution, SearchBudget
+from flatland_ppl.vocabulary import COMPARISONS, GENERIC_LABELS, RELATIONS, comparison_index
 
 TINY = GeneratorConfig(duration=0.5, simulations=4)
 def gspi_settings(cache=None) -> dict:
@@ -72,6 +82,60 @@ def test_scores_match_hand_computation():
     assert expected_comparison(np.array([0.7, 0.2, 0.1])) == pytest.approx(0.6)
     assert math.isnan(pearson([1, 2], [3, 3])) and pearson([1, 2, 3], [2, 4, 7]) == pytest.approx(
         np.corrcoef([1, 2, 3], [2, 4, 7])[0, 1])
+
+
+def test_every_metric_against_numpy_and_scipy():
+    """On data with non-zero means, where an uncentred cosine is far from Pearson's r."""
+    from scipy import stats
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(2.0, 1.0, 40)
+    y = 0.3 * x + rng.normal(1.0, 1.0, 40)
+    r = stats.pearsonr(x, y).statistic
+    assert abs(r - x @ y / np.sqrt((x @ x) * (y @ y))) > 0.3  # the data tell Pearson's r from a cosine
+    assert pearson(x, y) == pytest.approx(r, abs=1e-12) and pearson(x, y) == pytest.approx(np.corrcoef(x, y)[0, 1])
+    assert pearson(x.reshape(4, 10), y.reshape(4, 10)) == pytest.approx(r)  # flattened
+    assert pearson(x, -y + 5.0) == pytest.approx(-r)
+
+    probs = rng.dirichlet(np.ones(4), size=(6, 2))
+    truth = rng.integers(0, 4, size=(6, 2))
+    onehot = np.eye(4)[truth]
+    by_loop = np.mean([sum((probs[i, a, k] - onehot[i, a, k]) ** 2 for k in range(4))
+                       for i in range(6) for a in range(2)])
+    assert brier(probs, onehot) == pytest.approx(by_loop)
+    np.testing.assert_allclose(entropy_bits(probs), stats.entropy(probs, base=2, axis=-1), rtol=1e-12)
+    assert entropy_bits(np.array([0.5, 0.25, 0.25, 0.0])) == pytest.approx(1.5)
+    right = probs.argmax(-1) == truth
+    assert accuracy(probs, truth) == pytest.approx(right.mean())  # no ties in continuous draws
+    assert accuracy(np.array([[0.4, 0.4, 0.2], [0.4, 0.4, 0.2], [0.2, 0.2, 0.6]]), np.array([0, 2, 2])) == (
+        pytest.approx((1 / 2 + 0 + 1) / 3))  # a tie of k answers holding the truth earns 1/k
+
+
+def test_the_expected_comparison_is_the_sign_of_f0_minus_f1():
+    """P(stronger) - P(weaker) of agent 0: +1 for a sure "stronger", -1 for "weaker", E[sign] for a mixture; the
+    truth's comparison of forces (45, 20) is "stronger", and its correlation with a judge is Pearson's r."""
+    one_hot = {c: np.eye(3)[k] for k, c in enumerate(COMPARISONS)}
+    assert [expected_comparison(one_hot[c]) for c in ("stronger", "same", "weaker")] == [1.0, 0.0, -1.0]
+    assert [COMPARISONS[comparison_index(*f)] for f in ((45, 20), (30, 30), (20, 45))] == [
+        "stronger", "same", "weaker"]
+    targets = [Targets((0, 0), 0, comparison_index(f0, f1), f0 - f1)
+               for f0, f1 in ((45, 20), (20, 45), (30, 30), (45, 30), (20, 30))]
+    comparisons = np.array([[0.7, 0.2, 0.1], [0.1, 0.3, 0.6], [0.3, 0.5, 0.2], [0.5, 0.1, 0.4], [0.2, 0.2, 0.6]])
+    judged = [Judgement(np.full((2, 12), 1 / 12), np.full(3, 1 / 3), c) for c in comparisons]
+    signs = np.sign([t.strength_difference for t in targets])
+    assert score(judged, targets)["strength_r"] == pytest.approx(
+        np.corrcoef(comparisons[:, 0] - comparisons[:, 2], signs)[0, 1])
+    assert truth_judgement(targets[0]).comparison_probs.tolist() == one_hot["stronger"].tolist()
+
+
+def test_the_truth_of_the_demo_stimulus():
+    """The shipped demo: orange (20) brings the ball to blue, purple (45) hinders it."""
+    from pathlib import Path
+
+    t = true_targets(load_stimulus(Path(__file__).parents[2] / "docs" / "demo" / "stimulus.npz"))
+    assert [GENERIC_LABELS[g] for g in t.goal] == ["ball → blue", "hinder"]
+    assert RELATIONS[t.relationship] == "adversarial" and COMPARISONS[t.comparison] == "weaker"
+    assert t.strength_difference == -25.0
 
 
 def test_bad_judgements_are_refused():

@@ -5,6 +5,7 @@ import re
 import numpy as np
 import pytest
 
+from flatland_ppl.errors import SettingsError
 from flatland_ppl.evaluation.humans import (
     HumanDataError,
     human_judgements,
@@ -444,3 +445,233 @@ def test_example_script_writes_no_machine_path(tmp_path):
     assert loaded.synthetic and len(loaded.responses) == 60
     assert all(response_contradiction([[GENERIC_LABELS[g] for g in gs] for gs in r.goals], RELATIONS[r.relationship])
                is None for r in loaded.responses)
+
+
+def test_model_human_correlations_are_pearsons_r_of_the_judgements():
+    """Against scipy on independent random judgements (probabilities: positive means, where an uncentred cosine
+    is far from r); the strength measure is P(stronger) - P(weaker) of agent 0."""
+    from scipy import stats
+
+    rng = np.random.default_rng(11)
+    model, humans = random_judgements(rng, 8), random_judgements(rng, 8)
+    out = model_human_correlations(model, humans)
+    pairs = {"goals": lambda j: j.goal_probs.ravel(), "relationship": lambda j: j.relationship_probs,
+             "strength": lambda j: [j.comparison_probs[0] - j.comparison_probs[2]]}
+    for measure, vector in pairs.items():
+        m = np.concatenate([vector(model[s]) for s in humans])
+        h = np.concatenate([vector(humans[s]) for s in humans])
+        assert out[measure]["r"] == pytest.approx(stats.pearsonr(m, h).statistic, abs=1e-12), measure
+    m = np.concatenate([model[s].goal_probs.ravel() for s in humans])
+    h = np.concatenate([humans[s].goal_probs.ravel() for s in humans])
+    assert abs(out["goals"]["r"] - m @ h / np.sqrt((m @ m) * (h @ h))) > 0.3  # r, not the cosine
+
+
+# (agent 0's goal, agent 1's goal, relationship, agent 0's strength) per stimulus, for two subjects
+TWO_SUBJECTS = {
+    "p1": [("ball → blue", "hinder", "adversarial", -1), ("self → red", "help", "friendly", 1),
+           ("approach ball", "self → green", "neutral", 0), ("ball → red", "ball → red", "neutral", 1),
+           ("hinder", "approach other", "adversarial", -1)],
+    "p2": [("ball → blue", "hinder", "adversarial", -1), ("self → red", "self → blue", "neutral", 1),
+           ("approach ball", "self → green", "neutral", -1), ("ball → green", "ball → red", "friendly", 1),
+           ("hinder", "approach other", "adversarial", 0)],
+}
+
+
+def test_split_halves_of_two_subjects_correlate_one_subject_with_the_other(tmp_path):
+    """With two subjects every split puts one in each half: each measure's split-half value is the Spearman-Brown
+    corrected Pearson r (scipy) of the two subjects' answers, built here by hand as one-hot vectors."""
+    from scipy import stats
+
+    rows = [{"stimulus": f"stim_{s}", "subject": p, "agent": agent, "goals": answer[agent],
+             "relationship": answer[2], "strength": answer[3] if agent == 0 else -answer[3]}
+            for p, answers in TWO_SUBJECTS.items() for s, answer in enumerate(answers) for agent in range(2)]
+    responses = load_human_csv(write_human_csv(tmp_path / "two.csv", rows, comment="two subjects by hand"))
+    out = inter_subject_correlations(responses, n_boot=30, seed=0)
+    vectors = {}
+    for p, answers in TWO_SUBJECTS.items():
+        goals = np.array([[np.eye(12)[GENERIC_LABELS.index(a[k])] for k in range(2)] for a in answers])
+        relationship = np.array([np.eye(3)[["neutral", "friendly", "adversarial"].index(a[2])] for a in answers])
+        vectors[p] = {"goals": goals.ravel(), "relationship": relationship.ravel(),
+                      "strength": np.array([a[3] for a in answers], dtype=float)}
+    for measure in ("goals", "relationship", "strength"):
+        r = stats.pearsonr(vectors["p1"][measure], vectors["p2"][measure]).statistic
+        want = 2 * r / (1 + r)
+        got = out[measure]
+        assert (got["mean"], got["low"], got["high"]) == pytest.approx((want, want, want)), measure
+        assert got["n_valid"] == 30
+    judged = human_judgements(responses)
+    assert dict(zip(COMPARISONS, judged["stim_1"].comparison_probs)) == {"stronger": 1.0, "same": 0.0, "weaker": 0.0}
+    assert dict(zip(COMPARISONS, judged["stim_0"].comparison_probs)) == {"stronger": 0.0, "same": 0.0, "weaker": 1.0}
+    assert dict(zip(RELATIONS, judged["stim_1"].relationship_probs)) == {"neutral": 0.5, "friendly": 0.5,
+                                                                         "adversarial": 0.0}
+
+
+def test_spearman_brown_is_two_r_over_one_plus_r():
+    r = np.array([-0.2, 0.0, 0.3, 0.6, 1.0])
+    np.testing.assert_allclose(spearman_brown(r), [2 * x / (1 + x) for x in r])
+    assert spearman_brown(0.6) == pytest.approx(0.75)
+
+
+# -- split halves at their edges ------------------------------------------------------------------------------
+
+def _rows_of(answers: dict) -> list[dict]:
+    """CSV rows from {subject: {stimulus: (goal of agent 0, goal of agent 1, relationship, strength of 0)}}."""
+    return [{"stimulus": s, "subject": p, "agent": agent, "goals": a[agent], "relationship": a[2],
+             "strength": a[3] if agent == 0 else -a[3]}
+            for p, by_stimulus in answers.items() for s, a in by_stimulus.items() for agent in range(2)]
+
+
+def test_spearman_brown_of_minus_one_is_minus_infinity_without_a_warning():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert spearman_brown(-1.0) == -np.inf
+        np.testing.assert_array_equal(spearman_brown(np.array([-1.0, 1.0])), [-np.inf, 1.0])
+
+
+def test_split_halves_use_only_the_stimuli_both_halves_answered(tmp_path):
+    """p1 and p2 agree on stim_A and stim_C, and only p1 answered stim_B: every split compares the two subjects
+    on A and C alone, where they agree, so each measure's split-half value is 1 (Spearman-Brown of r = 1)."""
+    a = ("self → red", "ball → blue", "friendly", 1)
+    c = ("approach ball", "hinder", "adversarial", -1)
+    b = ("self → green", "self → green", "neutral", 0)
+    rows = _rows_of({"p1": {"stim_A": a, "stim_B": b, "stim_C": c}, "p2": {"stim_A": a, "stim_C": c}})
+    out = inter_subject_correlations(load_human_csv(write_human_csv(tmp_path / "r.csv", rows, comment="t")), n_boot=4)
+    for measure in ("goals", "relationship", "strength"):
+        assert out[measure] == {"mean": pytest.approx(1.0), "low": pytest.approx(1.0), "high": pytest.approx(1.0),
+                                "n_valid": 4}, measure
+
+
+def test_a_measure_no_split_can_correlate_is_nan_with_no_valid_split(tmp_path):
+    """Everyone says the agents are as strong as each other: the strength vectors are constant, no split
+    correlates them."""
+    rows = _rows_of({p: {"stim_A": ("help", "self → red", "friendly", 0), "stim_B": ("hinder", "help",
+                                                                                     "adversarial", 0)}
+                     for p in ("p1", "p2", "p3")})
+    out = inter_subject_correlations(load_human_csv(write_human_csv(tmp_path / "r.csv", rows, comment="t")),
+                                     n_boot=3, seed=7)
+    assert set(out["strength"]) == {"mean", "low", "high", "n_valid"}
+    assert out["strength"]["n_valid"] == 0
+    assert all(np.isnan(out["strength"][k]) for k in ("mean", "low", "high"))
+    assert out["goals"]["n_valid"] == 3 and (out["n_boot"], out["n_subjects"], out["seed"]) == (3, 3, 7)
+
+
+def test_the_split_half_interval_is_the_2_5_and_97_5_percentiles_of_the_splits(tmp_path):
+    """Three subjects: a split is one subject against the other two, so there are three split values, each
+    computed here from the halves' judgements; two bootstrap splits give an interval interpolated between two."""
+    rng = np.random.default_rng(3)
+    answers = {p: {f"stim_{s}": (GENERIC_LABELS[rng.integers(12)], GENERIC_LABELS[rng.integers(12)],
+                                 RELATIONS[rng.integers(3)], int(rng.integers(3)) - 1) for s in range(6)}
+               for p in ("p1", "p2", "p3")}
+    responses = load_human_csv(write_human_csv(tmp_path / "r.csv", _rows_of(answers), comment="t"))
+    split_values = []
+    for alone in answers:
+        one = human_judgements(load_human_csv(write_human_csv(tmp_path / "one.csv", _rows_of(
+            {alone: answers[alone]}), comment="t")))
+        rest = human_judgements(load_human_csv(write_human_csv(tmp_path / "rest.csv", _rows_of(
+            {p: v for p, v in answers.items() if p != alone}), comment="t")))
+        split_values.append(spearman_brown(model_human_correlations(one, rest)["goals"]["r"]))
+    got = inter_subject_correlations(responses, n_boot=2, seed=5)["goals"]
+    pairs = [(x, y) for x in split_values for y in split_values if x <= y and got["mean"] == pytest.approx((x + y) / 2)]
+    assert pairs, (got, split_values)
+    x, y = pairs[0]
+    assert x < y, (got, split_values)  # the seed draws two different splits
+    assert got["low"] == pytest.approx(x + 0.025 * (y - x)) and got["high"] == pytest.approx(x + 0.975 * (y - x))
+
+
+def test_inter_subject_correlations_defaults_and_the_number_of_splits(tmp_path):
+    agree = load_human_csv(write_human_csv(tmp_path / "agree.csv", _agreeing_rows(2, 3), comment="agree"))
+    out = inter_subject_correlations(agree)
+    assert (out["n_boot"], out["seed"], out["goals"]["n_valid"]) == (1000, 0, 1000)
+    assert inter_subject_correlations(agree, n_boot=1)["goals"]["n_valid"] == 1
+    with pytest.raises(SettingsError, match=r"^n_boot must be >= 1, got 0$"):
+        inter_subject_correlations(agree, n_boot=0)
+
+
+def test_two_social_agents_are_both_named_in_the_contradiction():
+    assert response_contradiction([["help"], ["help"]], "neutral") == (
+        "agent 0 helps; agent 1 helps, which makes the pair friendly, not neutral")
+    assert response_contradiction([["hinder"], ["ball -> red", "help"]], "friendly") == (
+        "agent 0 hinders; agent 1 helps, which makes the pair adversarial, not friendly")
+
+
+def test_write_human_csv_writes_exactly_the_documented_text(tmp_path):
+    rows = [{"stimulus": "stim_1", "subject": "s1", "agent": 0, "goals": ["help", "self → red"],
+             "relationship": "friendly", "strength": 1},
+            {"stimulus": "stim_1", "subject": "s1", "agent": 1, "goals": "ball → blue", "relationship": "friendly",
+             "strength": -1, "note": "x"}]
+    path = write_human_csv(tmp_path / "w.csv", rows, comment="by hand")
+    assert path.read_bytes().decode("utf-8") == (
+        "# SYNTHETIC: by hand\n"
+        "stimulus,subject,agent,goals,relationship,strength,note\n"
+        "stim_1,s1,0,help;self → red,friendly,1,\n"
+        "stim_1,s1,1,ball → blue,friendly,-1,x\n")
+
+
+@pytest.mark.parametrize("comment", ["", "  ", "two\nlines", "two\rlines"])
+def test_write_human_csv_refuses_a_comment_that_is_not_one_line(tmp_path, comment):
+    with pytest.raises(SettingsError, match="write_human_csv: the comment must be one non-empty line"):
+        write_human_csv(tmp_path / "w.csv", [], comment=comment)
+
+
+def test_comments_crlf_line_ends_and_a_strict_csv_line(tmp_path):
+    responses = load_human_csv(_write(tmp_path, TINY))
+    assert responses.comments == ("a comment line, then a blank line", "an indented comment")
+    crlf = load_human_csv(_write(tmp_path, TINY.replace("\n", "\r\n"), "crlf.csv"))
+    assert crlf.responses == responses.responses and crlf.comments == responses.comments
+    quoted = TINY.replace("+1,1,stim_B,p1,approach other,adversarial,",
+                          '+1,1,stim_B,p1,approach other,adversarial,"x"  ')  # spaces after the closing quote
+    with pytest.raises(HumanDataError, match=r"responses.csv:10: not a valid CSV line"):
+        load_human_csv(_write(tmp_path, quoted))
+
+
+def test_a_missing_column_is_named_with_the_required_and_the_given_ones(tmp_path):
+    with pytest.raises(HumanDataError, match=re.escape(
+            "h.csv:1: header: missing column 'strength' (required: stimulus, subject, agent, goals, relationship, "
+            "strength; got: stimulus, subject, agent, goals, relationship)")):
+        load_human_csv(_write(tmp_path, "stimulus,subject,agent,goals,relationship\n", "h.csv"))
+
+
+def test_judgements_of_stimuli_given_out_of_alphabetical_order(tmp_path):
+    """stim_Z first, then stim_A, then stim_Z again: each stimulus's judgement is its own subjects' answers."""
+    rows = _rows_of({"p1": {"stim_Z": ("help", "self → red", "friendly", 1)},
+                     "p2": {"stim_A": ("hinder", "ball → blue", "adversarial", -1),
+                            "stim_Z": ("self → red", "self → red", "neutral", 0)}})
+    judged = human_judgements(load_human_csv(write_human_csv(tmp_path / "z.csv", rows, comment="t")))
+    assert list(judged) == ["stim_Z", "stim_A"]
+    np.testing.assert_allclose(judged["stim_Z"].relationship_probs, [0.5, 0.5, 0.0])
+    np.testing.assert_allclose(judged["stim_Z"].comparison_probs, [0.5, 0.5, 0.0])
+    np.testing.assert_allclose(judged["stim_A"].relationship_probs, [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(judged["stim_A"].comparison_probs, [0.0, 0.0, 1.0])
+    assert judged["stim_A"].goal_probs[0, _label("hinder")] == 1.0
+    assert judged["stim_Z"].goal_probs[0, _label("help")] == 0.5
+
+
+def test_split_halves_skip_a_stimulus_one_half_did_not_answer_silently(tmp_path):
+    import warnings
+
+    a = ("self → red", "ball → blue", "friendly", 1)
+    c = ("approach ball", "hinder", "adversarial", -1)
+    rows = _rows_of({"p1": {"stim_A": a, "stim_B": a, "stim_C": c}, "p2": {"stim_A": a, "stim_C": c}})
+    responses = load_human_csv(write_human_csv(tmp_path / "r.csv", rows, comment="t"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert inter_subject_correlations(responses, n_boot=2)["goals"]["mean"] == pytest.approx(1.0)
+
+
+def test_no_shared_stimulus_names_a_few_of_each_side():
+    j = Judgement(np.full((2, 12), 1 / 12), np.full(3, 1 / 3), np.full(3, 1 / 3))
+    with pytest.raises(SettingsError, match=re.escape(
+            "no stimulus is judged by both the model and the humans (model: 4 stimuli, e.g. a, b, c, ...; humans: "
+            "0 stimuli, e.g. none)")):
+        model_human_correlations({s: j for s in "abcd"}, {})
+    with pytest.raises(SettingsError, match=re.escape("(model: 3 stimuli, e.g. a, b, c; humans: 1 stimuli, e.g. z)")):
+        model_human_correlations({s: j for s in "abc"}, {"z": j})
+
+
+def test_a_human_judgement_of_the_wrong_shape_is_named_as_the_humans():
+    j = Judgement(np.full((2, 12), 1 / 12), np.full(3, 1 / 3), np.full(3, 1 / 3))
+    with pytest.raises(SettingsError, match=re.escape("human judgement of 's': goal_probs must have shape (2, 12), "
+                                                      "got (12,)")):
+        model_human_correlations({"s": j}, {"s": j._replace(goal_probs=np.full(12, 1 / 12))})

@@ -394,6 +394,8 @@ def test_bad_proposals_warn():
 def test_diagnostics_on_known_weights():
     assert effective_sample_size(np.zeros(10)) == pytest.approx(10)
     assert effective_sample_size(np.array([0.0] + [-np.inf] * 9)) == pytest.approx(1)
+    uneven = np.log([0.4, 0.3, 0.2, 0.1]) + 7.0  # unnormalised: 1 / sum of the normalised weights squared
+    assert effective_sample_size(uneven) == pytest.approx(1 / (0.4**2 + 0.3**2 + 0.2**2 + 0.1**2))
     rng = np.random.default_rng(0)
     assert pareto_k(rng.normal(scale=0.1, size=2000)) < 0.5
     assert pareto_k(rng.normal(scale=4.0, size=2000)) > 0.7
@@ -520,6 +522,8 @@ def test_continuous_smc_agrees_with_importance_sampling(tiny):
     np.testing.assert_allclose(got.timeline_probs, ref.timeline_probs, atol=0.06)
     assert got.log_evidence == pytest.approx(ref.log_evidence, abs=0.4)
     assert smc.log_evidence.shape == smc.ess.shape == (stim.n_decisions,)
+    assert np.all((1.0 <= smc.ess) & (smc.ess <= 600))  # an effective sample size counts particles: 1 to N
+    np.testing.assert_array_equal(smc.resampled, smc.ess < 0.5 * 600)  # resampled below half the particles
     p2 = run_continuous(stim, "models/gspi_continuous.py", method="smc", particles=600, **kw).particles
     np.testing.assert_array_equal(p2.strengths, particles.strengths)  # determinism given the seed
 

@@ -15,6 +15,7 @@ from flatland_ppl.physics.stimulus import load_stimulus
 from flatland_ppl.physics.stream import StreamError, read_stream, write_stream
 from flatland_ppl.results.summary import summarise
 from flatland_ppl.settings import Execution, SearchBudget
+from flatland_ppl.vocabulary import RELATIONS
 
 BUDGET = SearchBudget(simulations=6, depth=2)
 ONE_WORKER = Execution(workers=1, progress=False)
@@ -49,19 +50,45 @@ def test_transitions_are_the_decision_states(tiny):
             assert np.array_equal(a, b)
 
 
+def raw_marginals(grid: np.ndarray) -> dict[str, np.ndarray]:
+    """Marginals of a posterior grid (G, F, K, G, F, K, *noise levels): each agent's (goal, alpha), the pair's
+    forces (f_i, f_j) and stances (alpha_i, alpha_j), and each noise level."""
+    def keep(*axes):
+        return grid.sum(axis=tuple(a for a in range(grid.ndim) if a not in axes))
+
+    out = {"goal_alpha_i": keep(0, 2), "goal_alpha_j": keep(3, 5), "forces": keep(1, 4), "alphas": keep(2, 5)}
+    out.update({f"noise_{k}": keep(k) for k in range(6, grid.ndim)})
+    return out
+
+
 def test_online_smc_agrees_with_exact_enumeration_on_a_real_stimulus(tiny, online_tiny):
-    """Goal-label, relationship and strength marginals within 0.03 of the exact answer after every step, and
-    log evidence within 0.35 (4 sd: over 30 seeds the first step's estimate alone has sd 0.086 on the default
-    model's 518,400 hypotheses) with 20000 particles; the offline answer equals `flatland infer --method enum`."""
+    """The particle posterior's raw marginals (each agent's (goal, alpha), the pair's forces and alphas, the
+    noise levels) within 0.03 of the exact filtered posterior after every step, and log evidence within 0.35
+    (4 sd: over 30 seeds the first step's estimate alone has sd 0.086 on the default model's 518,400
+    hypotheses) with 20000 particles; the offline answer equals `flatland infer --method enum`."""
     exact, exact_ev = offline_exact(online_tiny)
-    offline, online = summarise(exact), summarise(online_tiny)
-    np.testing.assert_allclose(online.timeline_probs, offline.timeline_probs, atol=0.03)
-    np.testing.assert_allclose(online.relationship_probs, offline.relationship_probs, atol=0.03)
-    np.testing.assert_allclose(online.strength_probs, offline.strength_probs, atol=0.03)
+    cumulative = exact.log_prior + np.cumsum(exact.step_log_likelihoods, axis=0)
+    particles = np.asarray(online_tiny.smc.posteriors)
+    assert particles.shape == cumulative.shape
+    for t in range(len(cumulative)):
+        filtered = np.exp(cumulative[t] - np.logaddexp.reduce(cumulative[t].ravel()))
+        want = raw_marginals(filtered)
+        for name, got in raw_marginals(particles[t]).items():
+            np.testing.assert_allclose(got, want[name], atol=0.03, err_msg=f"step {t}: {name}")
     np.testing.assert_allclose(np.asarray(online_tiny.smc.log_evidence), exact_ev, atol=0.35)
-    enum = summarise(run_exact(load_stimulus(tiny), budget=BUDGET, execution=ONE_WORKER))
-    np.testing.assert_allclose(offline.goal_label_probs, enum.goal_label_probs, atol=1e-9)
-    assert offline.log_evidence == pytest.approx(enum.log_evidence, abs=1e-9)
+    # the relationship reported online, against the rule applied by hand to the exact (alpha_i, alpha_j) marginal
+    alphas = np.asarray(online_tiny.prepared.model.alphas)
+    pa = raw_marginals(np.exp(exact.log_joint - np.logaddexp.reduce(exact.log_joint.ravel())))["alphas"]
+    either_hinders = (alphas[:, None] < 0) | (alphas[None, :] < 0)
+    either_helps = ~either_hinders & ((alphas[:, None] > 0) | (alphas[None, :] > 0))
+    by_hand = {"neutral": pa[~either_hinders & ~either_helps].sum(), "friendly": pa[either_helps].sum(),
+               "adversarial": pa[either_hinders].sum()}
+    online = summarise(online_tiny)
+    assert dict(zip(RELATIONS, online.relationship_probs)) == pytest.approx(by_hand, abs=0.03)
+    enum = run_exact(load_stimulus(tiny), budget=BUDGET, execution=ONE_WORKER)
+    offline_ev, enum_ev = (np.logaddexp.reduce(r.log_joint.ravel()) for r in (exact, enum))
+    np.testing.assert_allclose(np.exp(exact.log_joint - offline_ev), np.exp(enum.log_joint - enum_ev), atol=1e-9)
+    assert offline_ev == pytest.approx(enum_ev, abs=1e-9)
 
 
 def test_a_stream_being_written_gives_the_same_answer(tiny, online_tiny, tmp_path):

@@ -108,3 +108,29 @@ def test_block_gibbs_leaves_the_target_invariant(blocks):
     counts = np.zeros(target.size)
     np.add.at(counts, np.ravel_multi_index(tuple(np.asarray(whole).T), SHAPE), 1 / 40000)
     np.testing.assert_allclose(counts, post[-1].ravel(), atol=0.01)
+
+
+def state_of_four_particles():
+    """Four equally weighted particles, one on each cell of a one-site grid of 4 cells."""
+    return smc.SMCState(jnp.arange(4, dtype=jnp.int32)[:, None], jnp.full(4, -np.log(4.0)), jnp.zeros(()),
+                        jnp.zeros(4))
+
+
+@pytest.mark.parametrize("increments, ess", [
+    ([0.25, 0.25, 0.25, 0.25], 4.0),  # equal weights: N
+    ([1.0, 0.0, 0.0, 0.0], 1.0),  # one particle holds all the weight
+    ([0.4, 0.3, 0.2, 0.1], 1 / (0.4**2 + 0.3**2 + 0.2**2 + 0.1**2)),  # 1 / 0.3
+], ids=["equal", "one", "uneven"])
+def test_the_effective_sample_size_is_one_over_the_sum_of_squared_weights(increments, ess):
+    step_ll = jnp.log(jnp.asarray(increments))  # log 0 = -inf: a particle given no weight
+    _, info = smc.step(jax.random.PRNGKey(0), state_of_four_particles(), step_ll)
+    assert float(info.ess) == pytest.approx(ess, rel=1e-9)
+    assert bool(info.resampled) == (ess < 0.5 * 4)  # the default threshold: half the particles
+
+
+def test_resampling_follows_the_effective_sample_size_against_the_threshold():
+    """ESS 1/0.3 = 3.33 of 4 particles: kept at a threshold of 0.8 (3.2 particles), resampled at 0.85 (3.4)."""
+    step_ll = jnp.log(jnp.array([0.4, 0.3, 0.2, 0.1]))
+    for threshold, resampled in ((0.8, False), (0.85, True)):
+        _, info = smc.step(jax.random.PRNGKey(0), state_of_four_particles(), step_ll, ess_threshold=threshold)
+        assert bool(info.resampled) == resampled, threshold

@@ -17,7 +17,7 @@ import xarray as xr
 from flatland_ppl.cli import main
 from flatland_ppl.models import __file__ as models_init
 from flatland_ppl.results.compare import step_loo
-from flatland_ppl.results.datatree import labelled_draws, reported_labels
+from flatland_ppl.results.datatree import labelled_draws, reported_labels, weighted_draw_count
 from flatland_ppl.vocabulary import GENERIC_LABELS, RELATIONS
 
 MODELS = Path(models_init).parent
@@ -94,6 +94,13 @@ def test_weighted_methods_have_as_many_draws_as_their_effective_sample_size(runs
     if method == "continuous_smc":  # SMC's particles repeat after resampling: ArviZ sees no more than the weights
         reported = float(az.ess(dt, var_names=["strength_orange"])["strength_orange"])
         assert 0.5 * stats.attrs["ess"] <= reported <= 1.2 * stats.attrs["ess"]
+
+
+def test_a_weighted_sample_stands_for_as_many_draws_as_its_effective_sample_size():
+    """1 / sum of the normalised weights squared, rounded: N for equal weights, 1 for one particle."""
+    assert weighted_draw_count(np.zeros(8)) == 8
+    assert weighted_draw_count(np.array([0.0] + [-np.inf] * 7)) == 1
+    assert weighted_draw_count(np.log([0.4, 0.3, 0.2, 0.1]) - 3.0) == 3  # 1 / 0.3 = 3.33
 
 
 def test_labels_of_a_hand_built_draw_set():
