@@ -45,7 +45,7 @@ def test_synthetic_humans(tmp_path):
         (gspi / f"stim_{k:05d}.json").write_text(json.dumps(
             {"goal_probs": goal, "relationship_probs": [0.2, 0.5, 0.3], "comparison_probs": [0.6, 0.3, 0.1]}))
     out = run("synthetic_humans.py", "--gspi", gspi, "--out", tmp_path / "h.csv", "--subjects", "4")
-    assert "3 stimuli x 4 synthetic subjects" in out
+    assert "3 stimuli x 4 simulated subjects" in out
     assert load_human_csv(tmp_path / "h.csv").synthetic
 
 
