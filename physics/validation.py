@@ -154,7 +154,7 @@ def check_position(scene, index: int, position, *, where: str, tolerance: float 
 def check_positions(where: str, scene, positions: np.ndarray, error: type[Exception], *,
                     tolerance: float = POSITION_TOLERANCE, first_frame: int = 0, frame_label=None) -> None:
     """Every entity in every frame (F, n, 2) inside the room and clear of walls, within ``tolerance``."""
-    loose = tolerance + 1e-9
+    loose = tolerance - 1e-9  # a looser filter than check_position's (reach > tolerance), as at the walls below
     radii = np.array([e.radius for e in scene.entities])
     x, y = positions[..., 0], positions[..., 1]
     suspect = ((x < radii - loose) | (x > scene.width - radii + loose)

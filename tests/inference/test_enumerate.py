@@ -67,3 +67,27 @@ def test_a_model_ruling_out_everything_is_refused():
 
     with pytest.raises(EnumerationError, match="zero probability"):
         enumerate_model(model)
+
+
+def test_brute_force_gives_the_whole_answer_and_passes_keyword_arguments():
+    def model(*, scores):
+        a = numpyro.sample("a", dist.Categorical(probs=jnp.array([0.25, 0.75])), infer=E)
+        numpyro.factor("data", scores[a])
+
+    scores = jnp.array([0.0, np.log(3.0)])  # p(a, x): 1/4 and 9/4, p(x) = 5/2
+    exact, brute = enumerate_model(model, scores=scores), brute_force(model, scores=scores)
+    for r in (exact, brute):
+        assert r.sites == ("a",)
+        np.testing.assert_array_equal(r.supports[0], [0, 1])
+        np.testing.assert_allclose(r.posterior, [0.1, 0.9], rtol=1e-12)
+        assert r.log_evidence == pytest.approx(np.log(2.5), rel=1e-12)
+
+
+def test_enumerate_given_names_the_enumerated_sites_and_their_supports():
+    def model():
+        numpyro.sample("f", dist.Normal(0.0, 1.0))
+        numpyro.sample("z", dist.Categorical(probs=jnp.ones(3) / 3), infer=E)
+
+    cond = enumerate_given(model, {"f": np.zeros(2)})
+    assert cond.sites == ("z",)
+    np.testing.assert_array_equal(cond.supports[0], [0, 1, 2])
