@@ -51,3 +51,19 @@ def test_run_is_init_then_one_step_per_decision_with_the_options_passed_on():
         assert bool(run.resampled[t]) == bool(info.resampled)
     np.testing.assert_array_equal(np.asarray(run.final.particles), np.asarray(state.particles))
     assert np.asarray(run.resampled).any()
+
+
+def test_init_draws_from_an_unnormalised_float32_prior_and_reaches_its_last_cell():
+    prior = np.log(np.array([0.1, 0.1, 0.8]))
+    key = jax.random.PRNGKey(2)
+    assert smc.init(key, jnp.asarray(prior, dtype=jnp.float32), 10).log_target.dtype == jnp.float64
+    state = smc.init(key, prior + 800.0, 20000)  # exp(800) overflows a float: the prior is normalised first
+    counts = np.bincount(np.asarray(state.particles[:, 0]), minlength=3) / 20000
+    np.testing.assert_allclose(counts, [0.1, 0.1, 0.8], atol=0.01)
+    np.testing.assert_array_equal(np.asarray(state.particles), np.asarray(smc.init(key, prior, 20000).particles))
+    assert np.all(np.asarray(state.log_weights) == pytest.approx(-np.log(20000)))
+
+
+def test_no_decision_step_is_refused_word_for_word():
+    with pytest.raises(ValueError, match=r"^SMC needs at least one decision step$"):
+        smc.run(jax.random.PRNGKey(0), jnp.zeros(2), jnp.zeros((0, 2)))
