@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import argparse
 import fcntl
+import fnmatch
 import json
 import os
 import re
@@ -266,8 +267,6 @@ def is_equivalent(entry: dict, module: str, function: str, diff: str) -> bool:
 def score_module(name: str, mutmut: Path, equivalent: list[dict]) -> dict:
     """Counts, the score and the surviving and equivalent mutants of one module, from mutmut's verdicts."""
     spec = MODULES[name]
-    import fnmatch
-
     found = verdicts(mutmut, name)
     patterns = [f"*.{p}__mutmut_*" for p in spec.get("only", ["*"])]
     found = {k: v for k, v in found.items() if any(fnmatch.fnmatch(k, p) for p in patterns)}
@@ -316,15 +315,14 @@ def run_module(name: str, mutmut: Path, children: int, log) -> float:
         prefix = "flatland_ppl." + spec["path"][len("flatland_ppl/"):-3].replace("/", ".")
         names = [f"{prefix}.{p}__mutmut_*" for p in spec["only"]]
         done = verdicts(mutmut, name) if meta(name).exists() else {}
-        if done:
-            import fnmatch
-            names = [k for k, v in done.items() if v == "not checked" and any(fnmatch.fnmatch(k, p) for p in names)]
+        if done:  # named mutants are all re-tested: name those without a kill (as mutmut re-tests the survivors
+            # that new tests cover, and keeps the kills)
+            names = [k for k, v in done.items() if v not in KILLED and any(fnmatch.fnmatch(k, p) for p in names)]
             if not names:
                 return 0.0
     start = time.time()
     done = subprocess.run([str(mutmut), "run", "--max-children", str(children), *names], cwd=copy_of(name),
-                          env=tool_env(),
-                          stdout=log, stderr=subprocess.STDOUT)
+                          env=tool_env(), stdout=log, stderr=subprocess.STDOUT)
     if done.returncode:
         raise SystemExit(f"mutmut run failed on {name} (exit {done.returncode}): see {log.name}")
     return time.time() - start
@@ -382,7 +380,9 @@ def _save(name: str, scored: dict, took: float, version: str, children: int) -> 
     seconds[name] = round(seconds.get(name, 0.0) + took, 1)
     result = {"tool": version, "command": "benchmarks/mutation.py", "children": children,
               "equivalent_file": EQUIVALENT.relative_to(ROOT).as_posix(),
-              "modules": {n: modules[n] for n in MODULES if n in modules}, "seconds": seconds}
+              "modules": {n: modules[n] for n in MODULES if n in modules}, "seconds": seconds,
+              "not_run": [original(MODULES[n]["path"]) + (f" ({', '.join(MODULES[n]['only'])})" if "only" in MODULES[n]
+                                                          else "") for n in MODULES if n not in modules]}
     measured = sorted({original(MODULES[n]["path"]) for n in modules}
                       | {t for n in modules for t in MODULES[n]["tests"]} | {f"{KILL_TESTS}*.py"}
                       | {"tests/conftest.py", EQUIVALENT.relative_to(ROOT).as_posix()})

@@ -559,6 +559,12 @@ def section_mutation(r):
                     f"{sum(m['surviving'] for m in r['modules'].values())} | {total['equivalent']} | "
                     f"{total['not_checked']} | **{total['killed'] / scored:.1%}** | "
                     f"{sum(r['seconds'].values()) / 60:.0f} | |")
+    if r.get("not_run"):
+        rows += ["", f"Not run yet (no score): {', '.join(f'`{m}`' for m in r['not_run'])}."]
+    partial = [m["module"] for m in r["modules"].values() if m["not_checked"]]
+    if partial:
+        rows += ["", f"Run in part (the score is over the mutants checked so far, mutmut's cheapest first): "
+                 f"{', '.join(f'`{m}`' for m in partial)}."]
     for key, title in (("surviving_mutants", "Surviving mutants"), ("equivalent_mutants", "Equivalent mutants")):
         listed = [(m["module"], x) for m in r["modules"].values() for x in m[key]]
         rows += ["", f"### {title} ({len(listed)})", ""]

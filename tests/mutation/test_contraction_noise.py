@@ -61,3 +61,10 @@ def test_the_likelihood_object_reads_its_grid_with_and_without_levels(synthetic_
         noisy((3, 4), (1, 1), (1, 2))
     noisy.release()
     assert noisy._grid is None and noisy._steps is None and noisy._host_tables is None
+
+
+def test_noise_levels_given_as_integers_are_floats():
+    from flatland_ppl.gspi.contraction import noise_combinations
+
+    out = noise_combinations(OBSERVER, {"beta": (5, 20)})
+    assert out["beta"].dtype == np.float64 and out["beta"].tolist() == [5.0, 20.0]
