@@ -541,7 +541,8 @@ def section_mutation(r):
             "mutmut's `killed`, `timeout` or `segfault`; surviving = `survived`, `no tests` (no selected test calls "
             "the function) or `suspicious`. Equivalent mutants (no input tells them from the code) are reviewed in "
             f"`{r['equivalent_file']}`, each with its argument. **Score = killed / (mutants − equivalent − not "
-            "checked).**", "",
+            "checked).** Minutes: the wall time of the module's completed runs (an interrupted run is not counted).",
+            "",
             "| module | mutants | killed | surviving | equivalent | not checked | score | minutes | tests |",
             "|---|---|---|---|---|---|---|---|---|"]
     for name, m in r["modules"].items():
@@ -559,21 +560,26 @@ def section_mutation(r):
                     f"{sum(m['surviving'] for m in r['modules'].values())} | {total['equivalent']} | "
                     f"{total['not_checked']} | **{total['killed'] / scored:.1%}** | "
                     f"{sum(r['seconds'].values()) / 60:.0f} | |")
-    if r.get("not_run"):
-        rows += ["", f"Not run yet (no score): {', '.join(f'`{m}`' for m in r['not_run'])}."]
-    partial = [m["module"] for m in r["modules"].values() if m["not_checked"]]
+    unchecked = [m["module"] for m in r["modules"].values() if m["not_checked"] == m["total"]]
+    if r.get("not_run") or unchecked:
+        rows += ["", f"Not run yet (no score): {', '.join(f'`{m}`' for m in [*unchecked, *r.get('not_run', [])])}."]
+    partial = [m["module"] for m in r["modules"].values() if 0 < m["not_checked"] < m["total"]]
     if partial:
         rows += ["", f"Run in part (the score is over the mutants checked so far, mutmut's cheapest first): "
                  f"{', '.join(f'`{m}`' for m in partial)}."]
     for key, title in (("surviving_mutants", "Surviving mutants"), ("equivalent_mutants", "Equivalent mutants")):
-        listed = [(m["module"], x) for m in r["modules"].values() for x in m[key]]
-        rows += ["", f"### {title} ({len(listed)})", ""]
-        if not listed:
-            rows.append("None.")
-        for module, x in listed:
-            why = f" — {x['why']}" if key == "equivalent_mutants" else ""
-            rows += [f"- `{module}` `{x['function']}` ({x['status']}, `{x['mutant'].rsplit('.', 1)[-1]}`){why}",
-                     "", "  ```diff", *["  " + line.replace("\r", "\\r") for line in x["diff"].split("\n")], "  ```"]
+        listed = sum(len(m[key]) for m in r["modules"].values())
+        rows += ["", f"### {title} ({listed})", "", *(["None."] if not listed else [])]
+        for m in r["modules"].values():  # one folded list per module
+            if not m[key]:
+                continue
+            rows += [f"<details><summary><code>{m['module']}</code>: {len(m[key])}</summary>", ""]
+            for x in m[key]:
+                why = f" — {x['why']}" if key == "equivalent_mutants" else ""
+                rows += [f"- `{x['function']}` ({x['status']}, `{x['mutant'].rsplit('.', 1)[-1]}`){why}", "",
+                         "  ```diff", *["  " + line.replace("\r", "\\r") for line in x["diff"].split("\n")],
+                         "  ```"]
+            rows += ["", "</details>", ""]
     return rows + [""]
 
 
