@@ -213,6 +213,11 @@ def _parse(lines: Iterable[str], where: str) -> HumanResponses:
     return HumanResponses(None, tuple(sorted(responses, key=lambda r: min(r.lines))), tuple(comments))
 
 
+def parse_human_csv(text: str, where: str) -> HumanResponses:
+    """Validate the text of a response file as ``load_human_csv`` does; ``where`` names it in messages."""
+    return _parse(text.split("\n"), where)
+
+
 def load_human_csv(path: str | os.PathLike) -> HumanResponses:
     """Read and validate a human-response CSV (the format in the module docstring)."""
     path = Path(path)
@@ -566,12 +571,13 @@ def write_human_csv(path: str | os.PathLike, rows: Iterable[Mapping], *, comment
         values = {**row, "goals": goals if isinstance(goals, str) else ";".join(goals)}
         writer.writerow([values.get(c, "") for c in header])
     text = buffer.getvalue()
-    _parse(text.split("\n"), str(path))  # refuse what load_human_csv would refuse, naming the file and line
+    parse_human_csv(text, str(path))  # refuse what load_human_csv would refuse, naming the file and line
     with atomic_open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(text)
     return path
 
 
-__all__ = ["COLUMNS", "HumanDataError", "Response", "HumanResponses", "load_human_csv", "human_judgements",
+__all__ = ["COLUMNS", "HumanDataError", "Response", "HumanResponses", "load_human_csv", "parse_human_csv",
+           "human_judgements",
            "model_human_correlations", "inter_subject_correlations", "spearman_brown", "observer_judgement",
            "response_contradiction", "simulate_observers", "write_human_csv"]

@@ -19,14 +19,13 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
 from flatland_ppl.errors import UsageError
-from flatland_ppl.evaluation.humans import COLUMNS, load_human_csv
+from flatland_ppl.evaluation.humans import COLUMNS, parse_human_csv
 from flatland_ppl.experiment.database import read_database
 from flatland_ppl.physics.files import atomic_open
 from flatland_ppl.vocabulary import GENERIC_LABELS, RELATIONS
@@ -214,12 +213,7 @@ def export_responses(sources: Sequence[Path], out: Path, *, rules: Exclusions = 
     writer = csv.DictWriter(buffer, fieldnames=[*COLUMNS, *EXTRA_COLUMNS], lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.check")
-    tmp.write_text(buffer.getvalue(), encoding="utf-8")
-    try:
-        load_human_csv(tmp)  # what flatland evaluate --humans would refuse is never written
-    finally:
-        tmp.unlink()
+    parse_human_csv(buffer.getvalue(), str(out))  # what flatland evaluate --humans would refuse is never written
     with atomic_open(out, "w", encoding="utf-8", newline="") as fh:
         fh.write(buffer.getvalue())
     table = io.StringIO()
