@@ -122,7 +122,8 @@ def effective_sample_size(log_weights: np.ndarray) -> float:
 
 
 def pareto_k(log_weights: np.ndarray) -> float:
-    """PSIS k-hat of the importance weights' right tail (Vehtari et al. 2024); -inf if all weights are equal.
+    """PSIS k-hat of the importance weights' right tail (Vehtari et al. 2024); -inf if all weights are equal or
+    there is no tail to fit (under 5 draws, or a tail of equal weights).
 
     ``arviz_stats``' ``psislw`` smooths the weights exp(-x) of log-likelihoods x (the LOO convention), so it
     is given -log w. Zero weights (log w = -inf) are put far below the others: they never reach the tail.
@@ -138,7 +139,7 @@ def pareto_k(log_weights: np.ndarray) -> float:
         warnings.simplefilter("ignore")
         try:
             return float(array_stats.psislw(-lw, r_eff=1.0)[1])
-        except ValueError:  # the tail is flat (a few distinct weights): no Pareto tail to fit
+        except (ValueError, IndexError):  # a flat tail (a few distinct weights), or under 5 draws: no tail to fit
             return float("-inf")
 
 
