@@ -108,9 +108,15 @@ def pruning(r):
         return f"What this changes is {missing('pruning.py')}."
     m = r["margins"][next(k for k in r["margins"] if float(k) == r["default_margin"])]
     change = max(m["max_abs_timeline_change"], m["max_abs_final_marginal_change"])
-    return (f"On {r['n']} held-out test stimuli, with `{r.get('model', 'models/gspi.py')}`, this changes the exact "
-            f"posterior by at most {sci(change)} (`benchmarks/pruning.py`), and SMC with 1000 particles stays within "
-            f"{r['smc_pruned_max_abs_error']['max']:.3f} of the exact goal posterior at every step ({measured(r)}).")
+    pruned, full = r["smc_pruned_max_abs_error"], r["smc_full_max_abs_error"]
+    return (f"On {r['n']} held-out test stimuli, with `{r.get('model', 'models/gspi.py')}` (`benchmarks/pruning.py`), "
+            f"the exact posterior with this pruning stays within {sci(m['median_abs_timeline_change'])} of the "
+            f"unpruned one at every step on the median stimulus, but pruning is not safe everywhere: a dropped "
+            f"hypothesis never comes back, and on {m['map_lost']} of the {r['n']} stimuli the final MAP hypothesis "
+            f"was among those dropped (the largest change of a marginal: {change:.2f}). SMC with 1000 particles "
+            f"stays within {pruned['median']:.3f} of the exact goal posterior at every step on the median stimulus "
+            f"({pruned['max']:.2f} on the worst; {full['median']:.3f} and {full['max']:.2f} without pruning), "
+            f"{measured(r)}.")
 
 
 def scene_families(r):
