@@ -4,6 +4,7 @@ surviving mutants with their diffs, and the reviewed equivalent ones.
     .venv/bin/python benchmarks/mutation.py                     every module, one after the other (resumable)
     .venv/bin/python benchmarks/mutation.py --only metrics humans
     .venv/bin/python benchmarks/mutation.py --report-only       re-read the tool's results, run nothing
+    .venv/bin/python benchmarks/mutation.py --rescore           apply the equivalents file to the saved verdicts
 
 **The tool.** mutmut 3 (pinned below): it writes every mutant of a function into one copy of the module behind a
 trampoline, learns from one instrumented run which tests call which function, and tests each mutant with only
@@ -344,7 +345,11 @@ def main(argv=None) -> int:
     parser.add_argument("--children", type=int, default=1, help="mutants tested at once (default 1: a shared "
                         "machine)")
     parser.add_argument("--report-only", action="store_true", help="read the tool's verdicts, run nothing")
+    parser.add_argument("--rescore", action="store_true", help="apply the equivalents file again to the verdicts "
+                        "saved in benchmarks/results/mutation.json (no mutmut folders needed: another machine's run)")
     args = parser.parse_args(argv)
+    if args.rescore:
+        return rescore(args.only or list(MODULES))
     mutmut = ensure_venv()
     version = "mutmut " + subprocess.run([str(VENV / "bin" / "python"), "-c", "import importlib.metadata as m; "
                                           "print(m.version('mutmut'))"], capture_output=True, text=True,
@@ -372,6 +377,34 @@ def main(argv=None) -> int:
               f"{m['equivalent']} equivalent, {m['not_checked']} not checked; score "
               f"{m['score'] if m['score'] is None else format(m['score'], '.1%')}", flush=True)
         save(name, m, took, version, args.children)
+    return 0
+
+
+def rescore(names) -> int:
+    """Re-read the equivalents file against the survivors and equivalents a run saved (the tool's verdicts are
+    kept; an argued mutant leaves the denominator, a withdrawn argument puts it back)."""
+    saved = (results_io.load_result("mutation") or {}).get("modules", {})
+    equivalent = load_equivalent()
+    for name in names:
+        if name not in saved:
+            continue
+        m = dict(saved[name])
+        module = original(MODULES[name]["path"])
+        surviving, equivalents = [], []
+        for record in m["surviving_mutants"] + m["equivalent_mutants"]:
+            record = {k: v for k, v in record.items() if k != "why"}
+            entry = next((e for e in equivalent if is_equivalent(e, module, record["function"], record["diff"])), None)
+            (equivalents if entry else surviving).append({**record, "why": entry["why"]} if entry else record)
+        surviving.sort(key=lambda r: _order(r["mutant"]))
+        equivalents.sort(key=lambda r: _order(r["mutant"]))
+        scored = m["total"] - len(equivalents) - m["not_checked"]
+        m.update(surviving_mutants=surviving, equivalent_mutants=equivalents, surviving=len(surviving),
+                 equivalent=len(equivalents), score=m["killed"] / scored if scored else None)
+        print(f"{name:18s} rescored: {m['killed']} killed, {m['surviving']} surviving, {m['equivalent']} "
+              f"equivalent; score {m['score'] if m['score'] is None else format(m['score'], '.1%')}", flush=True)
+        WORK.mkdir(parents=True, exist_ok=True)
+        previous = results_io.load_result("mutation") or {}
+        save(name, m, 0.0, previous.get("tool", "mutmut"), previous.get("children", 1))
     return 0
 
 
