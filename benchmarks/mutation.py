@@ -376,6 +376,7 @@ def main(argv=None) -> int:
         print(f"{name:18s} {m['total']:4d} mutants: {m['killed']} killed, {m['surviving']} surviving, "
               f"{m['equivalent']} equivalent, {m['not_checked']} not checked; score "
               f"{m['score'] if m['score'] is None else format(m['score'], '.1%')}", flush=True)
+        m["children"] = args.children  # the run that gave the verdicts (a rescore keeps it)
         save(name, m, took, version, args.children)
     return 0
 

@@ -534,17 +534,18 @@ def section_mutation(r):
     if not r:
         return []
     machine = r.get("provenance", {}).get("machine", {})
+    at_once = " or ".join(str(c) for c in sorted({m.get("children", r["children"]) for m in r["modules"].values()}))
     rows = ["## Mutation testing (issue #18)", "",
-            f"`{r['command']}` with {r['tool']} on {machine.get('cores', '?')} cores, {r['children']} mutant at a "
-            "time: mutmut's own verdict of every mutant of the modules whose output users read, each tested with "
+            f"`{r['command']}` with {r['tool']} on {machine.get('cores', '?')} cores, {at_once} mutant(s) tested at "
+            "once (the last run of each module; 'at once' below): mutmut's own verdict of every mutant of the modules whose output users read, each tested with "
             "the tests that check that module's answers (named below; slow end-to-end runs left out). Killed = "
             "mutmut's `killed`, `timeout` or `segfault`; surviving = `survived`, `no tests` (no selected test calls "
             "the function) or `suspicious`. Equivalent mutants (no input tells them from the code) are reviewed in "
             f"`{r['equivalent_file']}`, each with its argument. **Score = killed / (mutants − equivalent − not "
             "checked).** Minutes: the wall time of the module's completed runs (an interrupted run is not counted).",
             "",
-            "| module | mutants | killed | surviving | equivalent | not checked | score | minutes | tests |",
-            "|---|---|---|---|---|---|---|---|---|"]
+            "| module | mutants | killed | surviving | equivalent | not checked | score | minutes | at once | tests |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for name, m in r["modules"].items():
         scored = "" if m["scored_mutants"] == ["all"] else f" ({', '.join(m['scored_mutants'])})"
         tests = ", ".join(f"`{t.removeprefix('tests/')}`" for t in m["tests"])
@@ -552,14 +553,14 @@ def section_mutation(r):
         score = "—" if m["score"] is None else f"**{m['score']:.1%}**"
         rows.append(f"| `{m['module']}`{scored} | {m['total']} | {m['killed']} | {m['surviving']} | "
                     f"{m['equivalent']} | {m['not_checked']} | {score} | {r['seconds'].get(name, 0) / 60:.0f} | "
-                    f"{tests}{left_out} |")
+                    f"{m.get('children', r['children'])} | {tests}{left_out} |")
     total = {k: sum(m[k] for m in r["modules"].values()) for k in ("total", "killed", "equivalent", "not_checked")}
     scored = total["total"] - total["equivalent"] - total["not_checked"]
     if scored:
         rows.append(f"| all | {total['total']} | {total['killed']} | "
                     f"{sum(m['surviving'] for m in r['modules'].values())} | {total['equivalent']} | "
                     f"{total['not_checked']} | **{total['killed'] / scored:.1%}** | "
-                    f"{sum(r['seconds'].values()) / 60:.0f} | |")
+                    f"{sum(r['seconds'].values()) / 60:.0f} | | |")
     unchecked = [m["module"] for m in r["modules"].values() if m["not_checked"] == m["total"]]
     if r.get("not_run") or unchecked:
         rows += ["", f"Not run yet (no score): {', '.join(f'`{m}`' for m in [*unchecked, *r.get('not_run', [])])}."]

@@ -138,9 +138,10 @@ def pareto_k(log_weights: np.ndarray) -> float:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            return float(array_stats.psislw(-lw, r_eff=1.0)[1])
+            k = float(array_stats.psislw(-lw, r_eff=1.0)[1])
         except (ValueError, IndexError):  # a flat tail (a few distinct weights), or under 5 draws: no tail to fit
             return float("-inf")
+    return float("-inf") if np.isnan(k) else k  # the fit gives NaN on a tail of equal weights
 
 
 def weight_warnings(ess: float, n: int, k: float) -> tuple[str, ...]:
@@ -264,7 +265,8 @@ def weigh(model: Callable, likelihood, sites, values: np.ndarray, proposal: Prop
     with warnings.catch_warnings():  # proposals may step outside a prior's support: log p = -inf there
         warnings.filterwarnings("ignore", message="Out-of-support values")
         cond = enumerate_given(model, {s: values[:, k] for k, s in enumerate(sites)}, likelihood)
-    log_marginal = np.logaddexp.reduce(cond.log_joint.reshape(len(values), -1), axis=1)
+    with np.errstate(invalid="ignore"):  # a draw outside the support has log p = NaN: weight 0 below
+        log_marginal = np.logaddexp.reduce(cond.log_joint.reshape(len(values), -1), axis=1)
     log_q = np.asarray(proposal.log_density(values, cond.log_given), dtype=np.float64)
     lw = np.where(np.isfinite(log_marginal), log_marginal - log_q, -np.inf)
     if not np.isfinite(lw).any():
@@ -285,10 +287,15 @@ def importance_sample(rng_key, model: Callable, likelihood, *, n_particles: int 
     """Rao–Blackwellised importance sampling of ``model(likelihood)`` (see the module docstring).
 
     ``proposal="adaptive"`` first weighs ``pilot`` (default ``n_particles``) prior draws and returns the second
-    stage only (its log evidence, ESS and Pareto k are those of the fitted proposal's draws).
+    stage only (its log evidence, ESS and Pareto k are those of the fitted proposal's draws); ``defensive`` in
+    [0, 1) and ``widen`` > 0 are checked whatever the proposal.
     """
     if n_particles < 2:
         raise ValueError("importance sampling needs at least 2 particles")
+    if not 0.0 <= defensive < 1.0:
+        raise ValueError(f"the defensive weight must be in [0, 1) (the prior's share of the proposal), got {defensive}")
+    if not widen > 0.0:
+        raise ValueError(f"widen must be positive (it scales the fitted proposal's spread), got {widen}")
     sites = continuous_sites(model, likelihood)
     if not sites:
         raise EnumerationError("the model has no continuous latent sites to importance-sample (use exact enumeration)")
