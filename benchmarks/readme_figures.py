@@ -165,7 +165,11 @@ def speed(r):
 def grid_speed(r):
     if r is None:
         return missing("bench_grid.py")
-    return f"{r['ratio']:.2f} × the paper's `flatland infer` on the demo; `benchmarks/bench_grid.py`, {measured(r)}"
+    target = r.get("target_ratio")  # not in results saved before the target was recorded
+    verdict = "" if target is None else (f", against a target of at most {target:g} ×: "
+                                         f"{'met' if r['ratio'] <= target else 'not met'}")
+    return (f"{r['ratio']:.2f} × the paper's `flatland infer` on the demo{verdict}; `benchmarks/bench_grid.py`, "
+            f"{measured(r)}")
 
 
 def smc_status(r):

@@ -534,10 +534,12 @@ def section_mutation(r):
     if not r:
         return []
     machine = r.get("provenance", {}).get("machine", {})
-    at_once = " or ".join(str(c) for c in sorted({m.get("children", r["children"]) for m in r["modules"].values()}))
+    known = sorted({m["children"] for m in r["modules"].values() if "children" in m})
+    at_once = " or ".join(map(str, known)) or "?"
     rows = ["## Mutation testing (issue #18)", "",
             f"`{r['command']}` with {r['tool']} on {machine.get('cores', '?')} cores, {at_once} mutant(s) tested at "
-            "once (the last run of each module; 'at once' below): mutmut's own verdict of every mutant of the modules whose output users read, each tested with "
+            "once (the last run of each module; 'at once' below, '—' where a run before this was recorded): "
+            "mutmut's own verdict of every mutant of the modules whose output users read, each tested with "
             "the tests that check that module's answers (named below; slow end-to-end runs left out). Killed = "
             "mutmut's `killed`, `timeout` or `segfault`; surviving = `survived`, `no tests` (no selected test calls "
             "the function) or `suspicious`. Equivalent mutants (no input tells them from the code) are reviewed in "
@@ -553,7 +555,7 @@ def section_mutation(r):
         score = "—" if m["score"] is None else f"**{m['score']:.1%}**"
         rows.append(f"| `{m['module']}`{scored} | {m['total']} | {m['killed']} | {m['surviving']} | "
                     f"{m['equivalent']} | {m['not_checked']} | {score} | {r['seconds'].get(name, 0) / 60:.0f} | "
-                    f"{m.get('children', r['children'])} | {tests}{left_out} |")
+                    f"{m.get('children', '—')} | {tests}{left_out} |")
     total = {k: sum(m[k] for m in r["modules"].values()) for k in ("total", "killed", "equivalent", "not_checked")}
     scored = total["total"] - total["equivalent"] - total["not_checked"]
     if scored:
