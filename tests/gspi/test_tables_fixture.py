@@ -26,13 +26,23 @@ def recorded():
         return load_stimulus(fixture.STIMULUS), {k: data[k] for k in data.files}
 
 
+# The one stated bound: ``distance`` sums squares with numpy's dot, which OpenBLAS computes with a kernel chosen for
+# the CPU, so the order of the sum, and with it the last bit, differ between machines (on an AMD EPYC, 1,269 of its
+# 12,960 entries were 1 ulp, at most 1.1e-16, from the fixture written on another machine). Everything the planner
+# and the physics compute (every other table, every predicted state) stays bit for bit.
+MACHINE_ROUNDED = {"distance": 1e-15}  # relative tolerance: a few ulps
+
+
 def test_the_tables_are_bit_identical_to_the_fixture(recorded):
     stim, expected = recorded
     got = fixture.compute(stim)
     assert set(got) == set(expected)
     for name, arr in expected.items():
         assert got[name].dtype == arr.dtype and got[name].shape == arr.shape, name
-        assert np.array_equal(got[name], arr, equal_nan=True), f"{name}: {np.sum(got[name] != arr)} entries differ"
+        if name in MACHINE_ROUNDED:
+            np.testing.assert_allclose(got[name], arr, rtol=MACHINE_ROUNDED[name], atol=0, err_msg=name)
+        else:
+            assert np.array_equal(got[name], arr, equal_nan=True), f"{name}: {np.sum(got[name] != arr)} entries differ"
 
 
 def test_the_generator_reproduces_the_fixture_stimulus(recorded):
