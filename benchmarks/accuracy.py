@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results_io import GSPI, paper_figure, save_result
+from results_io import GSPI, current_work, paper_figure, save_result
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
 from flatland_ppl.gspi.run import run_exact
@@ -32,11 +32,10 @@ HERE = Path(__file__).parent
 
 
 def main(args):
-    root = Path(args.results_dir)
+    root = current_work(Path(args.results_dir))  # stimuli and tables, shared with pruning.py and paper_comparison.py
     stim_dir = root / "stimuli"
     generate(stim_dir, n=args.n, seed=200, config=GeneratorConfig(), workers=args.workers)
-    out_dir = root / "gspi"
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = current_work(root / "gspi", also=("benchmarks/accuracy.py",))  # this script's own rows
     for i in range(args.n):
         path = out_dir / f"stim_{i:05d}.json"
         if path.exists():

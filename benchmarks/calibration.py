@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results_io import EVALUATION, save_result
+from results_io import EVALUATION, current_work, save_result
 
 from flatland_ppl.evaluation.calibration import (
     pit_values,
@@ -79,8 +79,7 @@ def run_one(job) -> tuple[int, float]:
 
 def main(args):
 
-    out = Path(args.results_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = current_work(Path(args.results_dir), also=("benchmarks/calibration.py",))
     settings = settings_of(args)
     recorded = out / "settings.json"
     if recorded.exists():

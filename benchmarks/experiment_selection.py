@@ -27,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from results_io import save_result
+from results_io import current_work, save_result
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
 from flatland_ppl.evaluation.cues import train_cue_models
@@ -47,7 +47,7 @@ def relative(path: Path) -> Path:
 
 def cue_models(work: Path, args) -> tuple[Path, str]:
     """(the cue-model folder, where it came from): this benchmark's, the paper comparison's, or trained now."""
-    own, shared = work / "cues", HERE / "work" / "cues"
+    own, shared = work / "cues", current_work(HERE / "work" / "cues")
     if (own / "cues.json").exists():
         return own, "trained by this benchmark"
     if (shared / "cues.json").exists():
@@ -60,7 +60,7 @@ def cue_models(work: Path, args) -> tuple[Path, str]:
 
 def main(args):
     os.chdir(ROOT)
-    work = relative(Path(args.results_dir))
+    work = relative(current_work(Path(args.results_dir), also=("benchmarks/experiment_selection.py",)))
     pool, out, evaluation = work / "pool", work / "selection", work / "evaluation"
     started = time.perf_counter()
     generate(pool, n=args.pool_size, seed=POOL_SEED, config=GeneratorConfig(), workers=args.workers)

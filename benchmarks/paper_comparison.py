@@ -22,7 +22,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from results_io import EVALUATION, paper_figure, save_result
+from results_io import EVALUATION, current_work, paper_figure, save_result
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
 from flatland_ppl.evaluation.cues import train_cue_models
@@ -35,12 +35,14 @@ ROOT = HERE.parent
 
 def main(args):
     work = Path(args.results_dir)
-    train, test, cues = work / "train", work / "accuracy" / "stimuli", work / "cues"
+    # each work folder made by this version of the code (the accuracy folder is shared with accuracy.py and pruning.py)
+    train, cues = current_work(work / "train"), current_work(work / "cues")
+    test = current_work(work / "accuracy") / "stimuli"
     generate(train, n=args.train, seed=1, config=GeneratorConfig(), workers=args.workers)
     generate(test, n=args.test, seed=200, config=GeneratorConfig(), workers=args.workers)
     if not (cues / "cues.json").exists():
         train_cue_models(train, cues, seed=0)
-    out = work / "evaluation"
+    out = current_work(work / "evaluation", also=("benchmarks/paper_comparison.py", "examples/synthetic_humans.py"))
     common = dict(budget=SearchBudget(simulations=args.simulations, depth=args.depth),
                   execution=Execution(workers=args.workers, cache_dir=work / "accuracy" / "cache"))
     evaluate(test, cues, out, **common)

@@ -22,7 +22,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-from results_io import GSPI, save_result
+from results_io import GSPI, current_work, save_result
 from tqdm import tqdm
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
@@ -83,6 +83,7 @@ def smc_timeline(key, log_prior, lls, alphas, blocks=GIBBS_BLOCKS):
 
 
 def main(args):
+    current_work(WORK)  # shared with accuracy.py and paper_comparison.py
     generate(WORK / "stimuli", n=args.n, seed=200, config=GeneratorConfig(), workers=args.workers, progress=False)
     mf = load_model_file(MODEL)
     settings = TableSettings(strengths=mf.strengths)

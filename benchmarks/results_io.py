@@ -13,6 +13,12 @@ pathspec style: ``**`` crosses folders, ``!`` leaves files out), the running scr
 of the files' contents, not of the commit, so a commit that touches only other files (the README) leaves a result
 fresh; ``state`` compares it with the code as it is now (``benchmarks/report.py`` and ``benchmarks/run_all.py
 --stale`` use it). A benchmark declares what it measures from the layers below, each with what it stands on.
+
+**Work folders.** What a benchmark resumes from or shares with another (stimuli, likelihood tables, judgements,
+its own rows) lives in a work folder claimed with ``current_work(folder, also=...)``: the folder records the
+hash of the package (and of ``also``, the files only its own benchmark reads) in ``code.json``; a folder left by
+other code, or from before folders recorded it, is moved aside to ``<folder>.stale`` (replacing an older one) and
+begun again. So a fresh result is never one computed partly from an earlier version's work.
 """
 
 import datetime
@@ -22,6 +28,7 @@ import os
 import platform
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -201,6 +208,33 @@ def save_result(name: str, result: dict, *, measures=PACKAGE, command: str | Non
     record = {k: v for k, v in result.items() if k != "provenance"}
     record["provenance"] = provenance(measures, rerun_command(command or result.get("command")), root)
     return _write(name, record)
+
+
+def current_work(folder: Path, also=()) -> Path:
+    """``folder``, made for the code as it is now (the package, and the files of ``also``): a folder whose
+    ``code.json`` names other code (or that has none) is moved to ``<folder>.stale`` first. Returns ``folder``."""
+    folder = Path(folder)
+    digest = code_hash([*PACKAGE, *also])
+    if digest is None:  # no git here: nothing to compare with
+        folder.mkdir(parents=True, exist_ok=True)
+        return folder
+    stamp = folder / "code.json"
+    wanted = {"code_hash": digest, "measures": [*PACKAGE, *also]}
+    if folder.exists() and any(folder.iterdir()):
+        try:
+            recorded = json.loads(stamp.read_text())
+        except (OSError, ValueError):
+            recorded = None
+        if recorded == wanted:
+            return folder
+        aside = folder.with_name(folder.name + ".stale")
+        if aside.exists():
+            shutil.rmtree(aside)
+        folder.rename(aside)
+        print(f"{folder}: left by other code; moved to {aside}, starting again", file=sys.stderr, flush=True)
+    folder.mkdir(parents=True, exist_ok=True)
+    stamp.write_text(json.dumps(wanted, indent=1))
+    return folder
 
 
 def load_result(name: str) -> dict | None:

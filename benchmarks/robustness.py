@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results_io import EVALUATION, save_result
+from results_io import EVALUATION, current_work, save_result
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
 from flatland_ppl.agents.mismatch import Mismatch
@@ -167,7 +167,8 @@ def plot(result: dict, path: Path) -> Path:
 
 
 def main(args):
-    work = Path(args.results_dir) / f"seed_{args.seed}"
+    work = current_work(Path(args.results_dir) / f"seed_{args.seed}",
+                        also=("benchmarks/robustness.py", "benchmarks/models/**"))
     models = dict(MODELS)
     for spec in args.model or []:
         name, _, path = spec.partition("=")

@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results_io import EVALUATION, save_result
+from results_io import EVALUATION, current_work, save_result
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
 from flatland_ppl.evaluation.cues.train import train_cue_models
@@ -117,7 +117,7 @@ def chase_arm(args, root: Path) -> dict:
 
 
 def main(args):
-    root = Path(args.results_dir)
+    root = current_work(Path(args.results_dir), also=("benchmarks/scene_families.py",))
     started = time.perf_counter()
     result = {"command": "benchmarks/scene_families.py " + " ".join(sys.argv[1:]),
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",

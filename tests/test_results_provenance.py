@@ -197,3 +197,34 @@ def test_fresh_clone_counts_the_tests_and_its_readme_figure():
     assert text == ("On a fresh clone of abc1234 it took 53 s on 2 cores, set-up and the C build included (pip's "
                     "cache warm); `make test` took 7 min 29 s there (717 passed, 3 skipped) "
                     "(`benchmarks/fresh_clone.py`, measured at `abc1234`, 2026-12-15).")
+
+
+def test_a_work_folder_left_by_other_code_is_set_aside_and_begun_again(repo, monkeypatch):
+    """What a benchmark resumes from was computed by the code it measures: the package (and the files of ``also``)
+    as they are now; a folder of other code, or of no recorded code, is moved to <folder>.stale, not reused."""
+    monkeypatch.setattr(results_io, "PACKAGE", ("pkg/**",))
+    (repo / "bench.py").write_text("X = 1\n")
+    work = repo / "work" / "w"
+    assert results_io.current_work(work, also=("bench.py",)) == work
+    (work / "row.json").write_text("{}")
+    results_io.current_work(work, also=("bench.py",))  # the same code: resumed
+    assert (work / "row.json").exists()
+    (repo / "README.md").write_text("changed\n")  # code it does not measure
+    results_io.current_work(work, also=("bench.py",))
+    assert (work / "row.json").exists()
+    (repo / "bench.py").write_text("X = 2\n")  # its own script changed
+    results_io.current_work(work, also=("bench.py",))
+    assert sorted(p.name for p in work.iterdir()) == ["code.json"]
+    assert (repo / "work" / "w.stale" / "row.json").exists()
+    (work / "row2.json").write_text("{}")
+    (repo / "pkg" / "a.py").write_text("A = 3\n")  # the package changed: set aside, replacing the older one
+    results_io.current_work(work, also=("bench.py",))
+    assert sorted(p.name for p in (repo / "work" / "w.stale").iterdir()) == ["code.json", "row2.json"]
+    assert sorted(p.name for p in work.iterdir()) == ["code.json"]
+    legacy = repo / "work" / "old"
+    legacy.mkdir()
+    (legacy / "row.json").write_text("{}")  # from before folders recorded their code
+    results_io.current_work(legacy)
+    assert (repo / "work" / "old.stale" / "row.json").exists() and not (legacy / "row.json").exists()
+    stamp = json.loads((work / "code.json").read_text())
+    assert stamp["code_hash"] == results_io.code_hash(["pkg/**", "bench.py"]) and stamp["measures"][0] == "pkg/**"

@@ -113,8 +113,10 @@ def claim_folder(out_dir: Path, settings: dict) -> None:
             previous = None
         if previous is not None and previous != wanted:
             changed = sorted(k for k in set(previous) | set(wanted) if previous.get(k) != wanted.get(k))
+            version = ("; they came from another version of the code" if any(k.endswith("_code") for k in changed)
+                       else "")
             raise BatchError(f"{out_dir} holds results computed with other settings ({', '.join(changed)} differ, "
-                             f"see {path}); use another output folder")
+                             f"see {path}{version}); use another output folder")
         if previous == wanted:
             return
     write_json(path, wanted)

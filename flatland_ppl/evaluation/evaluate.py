@@ -51,11 +51,13 @@ from flatland_ppl.evaluation.metrics import (
     truth_judgement,
 )
 from flatland_ppl.evaluation.targets import Judgement, Targets
-from flatland_ppl.physics.files import file_sha256
+from flatland_ppl.physics.files import file_sha256, source_fingerprint
 from flatland_ppl.settings import Execution, Observer, SearchBudget
 from flatland_ppl.vocabulary import GENERIC_LABELS, RELATIONS
 
 DISPLAY_NAMES = {"gspi": "GSPI", "cue1": "Cue-1", "cue2": "Cue-2", "cue3": "Cue-3", "humans": "Humans"}
+# what a stored GSPI judgement depends on besides its model file and settings (its folder records the fingerprint)
+JUDGEMENT_CODE = ("physics", "agents", "gspi", "inference", "results", "evaluation", "settings.py", "vocabulary.py")
 SYNTHETIC_NAME = "Synthetic observers"  # the display name of the responses of --humans when they are simulated
 
 CIRCULARITY_NOTE = ("Synthetic observers are simulated, not people (the response file says so in its `# SYNTHETIC:` "
@@ -472,11 +474,10 @@ def evaluate(test_dir, cues_dir, out_dir, *, model=None, humans=None, observer: 
     for folder in folders.values():
         _refuse_other_stimuli(folder, test)
 
-    # what the GSPI results depend on (the model file by content, so a moved or copied file is the same)
     # what the GSPI results depend on (the model file by content, so a moved or copied file is the same; the
-    # observer by its beta, and by any other field set apart from the model file's)
+    # observer by its beta, and by any other field set apart from the model file's; the code by its fingerprint)
     settings = {"model_sha256": file_sha256(Path(mf.path)), "beta": resolved.beta, "stride": budget.stride,
-                "simulations": budget.simulations, "depth": budget.depth, "seed": seed}
+                "simulations": budget.simulations, "depth": budget.depth, "seed": seed, "gspi_code": source_fingerprint(JUDGEMENT_CODE)}
     settings.update({f"observer_{k}": v for k, v in resolved.to_dict().items()
                      if k != "beta" and v != getattr(mf.observer, k)})
     run = partial(gspi_judgement, settings={**settings, "model": str(Path(mf.path).resolve()),

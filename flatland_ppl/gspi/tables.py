@@ -40,6 +40,7 @@ from flatland_ppl.agents.planner.mcts import MCTSConfig, TransitionCache, distin
 from flatland_ppl.agents.planner.potentials import Objective, Potential
 from flatland_ppl.errors import ModelError, SettingsError
 from flatland_ppl.physics import N_ACTIONS, SceneSpec, Simulator, WorldState
+from flatland_ppl.physics.files import source_fingerprint
 from flatland_ppl.physics.stimulus import Stimulus
 from flatland_ppl.settings import Execution, SearchBudget
 
@@ -352,12 +353,18 @@ def transition_tables(args) -> tuple:
     return _step_tables((_TransitionView(scene, params, tr), tr.step, settings, *args[4:]))
 
 
+# what the tables depend on: the physics, the agents' planner, the table code and its settings
+TABLE_CODE = ("physics", "agents", "gspi", "settings.py")
+
+
 def tables_key(stim: Stimulus, settings: TableSettings) -> str:
+    """The cache file's key: the stimulus (frames, scene, physics), the settings and the code that computes the
+    tables (``TABLE_CODE``), so another version's tables are never reused."""
     h = hashlib.sha256()
     for arr in stim.frames:
         h.update(np.ascontiguousarray(arr).tobytes())
-    h.update(json.dumps({"settings": settings.cache_fields(), "scene": repr(stim.scene), "params": repr(stim.params)},
-                        sort_keys=True).encode())
+    h.update(json.dumps({"settings": settings.cache_fields(), "scene": repr(stim.scene), "params": repr(stim.params),
+                         "code": source_fingerprint(TABLE_CODE)}, sort_keys=True).encode())
     return h.hexdigest()[:20]
 
 
