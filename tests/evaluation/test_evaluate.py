@@ -23,7 +23,6 @@ from flatland_ppl.evaluation.metrics import (
     truth_judgement,
 )
 from flatland_ppl.evaluation.targets import Judgement, Targets, true_targets
-from flatland_ppl.physics.files import source_fingerprint
 from flatland_ppl.physics.stimulus import load_stimulus
 from flatland_ppl.settings import Execution, SearchBudget
 from flatland_ppl.vocabulary import COMPARISONS, GENERIC_LABELS, RELATIONS, comparison_index
@@ -286,9 +285,6 @@ def test_evaluate_end_to_end_then_resume_recomputes_nothing(data, tmp_path, fake
     assert {k: v for k, v in truth["gspi"].items() if k != "strength_difference_r"} == pytest.approx(expected)
     md = (out / "table1.md").read_text()
     assert "| Cue-2 | 1.000 | 1.000 |" in md and md.count("\n| ") == 5  # header + 4 models
-    recorded = json.loads((out / "gspi" / "batch.json").read_text())  # the folder says which code judged
-    assert recorded["gspi_code"] == source_fingerprint(ev.JUDGEMENT_CODE)
-    assert {"physics", "agents", "gspi", "inference", "results", "evaluation"} <= set(ev.JUDGEMENT_CODE)
 
     # a rerun (with human data now) recomputes no judgement: GSPI and the cue models are not called
     def no_gspi(*args, **kwargs):

@@ -138,3 +138,25 @@ def test_a_results_folder_of_another_code_version_is_refused_and_says_so(tmp_pat
         run_batch(square, [("a", 1)], tmp_path, workers=1, progress=False, settings={"beta": 20, "gspi_code": "v2"})
     with pytest.raises(BatchError, match=r"\(beta differ, see .*batch.json\); use another"):  # no such clause
         run_batch(square, [("a", 1)], tmp_path, workers=1, progress=False, settings={"beta": 10, "gspi_code": "v1"})
+
+
+def test_an_evaluation_folder_records_the_code_its_judgements_come_from(tmp_path, monkeypatch):
+    from flatland_ppl.evaluation import evaluate as ev
+
+    generate(tmp_path / "test", n=1, seed=11, config=TINY, workers=1, progress=False)
+    recorded = {}
+
+    class Stop(Exception):
+        pass
+
+    def capture(fn, items, folder, *, settings, **kwargs):
+        recorded.update(settings)
+        raise Stop
+
+    monkeypatch.setattr(ev, "_load_cue_models", lambda cues_dir: {})
+    monkeypatch.setattr(ev, "check_held_out", lambda test, cues_dir: [])
+    monkeypatch.setattr(ev, "run_batch", capture)
+    with pytest.raises(Stop):
+        ev.evaluate(tmp_path / "test", tmp_path / "cues", tmp_path / "out")
+    assert recorded["gspi_code"] == source_fingerprint(ev.JUDGEMENT_CODE)
+    assert {"physics", "agents", "gspi", "inference", "results", "evaluation"} <= set(ev.JUDGEMENT_CODE)
