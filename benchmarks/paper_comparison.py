@@ -11,7 +11,7 @@
 5. copies Table 1, the Figure-3 scatter plots and the entropy comparison to ``docs/results/`` and writes
    ``benchmarks/results/paper_comparison.json``.
 
-Usage:  .venv/bin/python benchmarks/paper_comparison.py --workers 2      (about 1.5 h from scratch on 2 cores)
+Usage:  .venv/bin/python benchmarks/paper_comparison.py --workers 2      (about 25 min from scratch on 2 cores)
 """
 
 import argparse
@@ -34,6 +34,7 @@ ROOT = HERE.parent
 
 
 def main(args):
+    args.workers = args.workers or os.cpu_count()  # recorded in the command: the count it ran with, not "None"
     work = Path(args.results_dir)
     # each work folder made by this version of the code (the accuracy folder is shared with accuracy.py and pruning.py)
     train, cues = current_work(work / "train"), current_work(work / "cues")
@@ -72,6 +73,6 @@ if __name__ == "__main__":
     parser.add_argument("--test", type=int, default=60, help="held-out test stimuli")
     parser.add_argument("--simulations", type=int, default=48, help="GSPI: MCTS simulations per query")
     parser.add_argument("--depth", type=int, default=4, help="GSPI: MCTS depth")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: every core, %s here)" % os.cpu_count())
     parser.add_argument("--results-dir", default=str(HERE / "work"), help="where stimuli and results go")
     main(parser.parse_args())
