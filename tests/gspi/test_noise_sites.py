@@ -16,7 +16,7 @@ from flatland_ppl.gspi.contraction import (
     step_log_likelihoods,
 )
 from flatland_ppl.gspi.model_file import load_model_file
-from flatland_ppl.inference import brute_force, enumerate_model
+from flatland_ppl.inference import enumerate_model
 from flatland_ppl.results.summary import plain_language, summarise_posterior, to_json
 from flatland_ppl.settings import Observer
 
@@ -98,7 +98,7 @@ NOISY_MODEL = textwrap.dedent('''
     ''')
 
 
-def test_enumeration_with_noise_sites_matches_brute_force(tmp_path, synthetic_tables):
+def test_enumeration_with_noise_sites_matches_brute_force(tmp_path, synthetic_tables, compiled_brute_force):
     from flatland_ppl.gspi.prepare import prepare
     from flatland_ppl.physics import default_scene
 
@@ -110,10 +110,11 @@ def test_enumeration_with_noise_sites_matches_brute_force(tmp_path, synthetic_ta
     assert prepared.site_names[-2:] == ["beta", "lapse"]
     tables = synthetic_tables(np.random.default_rng(5), T=2, F=2)
     lik = prepared.likelihood(lambda: tables)
-    exact, brute = enumerate_model(mf.model, lik), brute_force(mf.model, lik)
+    exact = enumerate_model(mf.model, lik)
+    brute = compiled_brute_force(mf.model, lik)  # 14,400 hypotheses, one at a time
     assert exact.log_joint.shape == (10, 2, 3, 10, 2, 3, 2, 2)
-    np.testing.assert_allclose(exact.log_joint, brute.log_joint, rtol=1e-12, atol=1e-9)
-    assert exact.log_evidence == pytest.approx(brute.log_evidence, rel=1e-12)
+    np.testing.assert_allclose(exact.log_joint, brute, rtol=1e-12, atol=1e-9)
+    assert exact.log_evidence == pytest.approx(float(np.logaddexp.reduce(brute.ravel())), rel=1e-12)
 
 
 HEAD = "import numpyro\nfrom flatland_ppl import Observer\nSTRENGTHS = (20.0,)\nALPHAS = (0.0,)\ndef model(l):\n    pass\n"

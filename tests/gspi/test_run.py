@@ -10,7 +10,7 @@ from flatland_ppl.errors import ModelError, SettingsError
 from flatland_ppl.gspi.model_file import load_model_file
 from flatland_ppl.gspi.prepare import prepare, site_names
 from flatland_ppl.gspi.run import prior_grid, run_exact
-from flatland_ppl.inference import brute_force, enumerate_model
+from flatland_ppl.inference import enumerate_model
 from flatland_ppl.physics import DEFAULT_ENTITIES, default_scene, make_scene
 from flatland_ppl.settings import Execution, Observer, SearchBudget
 
@@ -42,13 +42,14 @@ def small(tmp_path_factory):
     return load_model_file(path)
 
 
-def test_enumeration_matches_brute_force_on_a_real_stimulus(small, tiny_stimulus, tiny_tables):
+def test_enumeration_matches_brute_force_on_a_real_stimulus(small, tiny_stimulus, tiny_tables, compiled_brute_force):
     """Enumeration against a loop over every hypothesis, with tables computed by the planner and physics."""
     prepared = prepare(tiny_stimulus.scene, small)
     lik = prepared.likelihood(lambda: tiny_tables)
-    exact, brute = enumerate_model(small.model, lik), brute_force(small.model, lik)
-    np.testing.assert_allclose(exact.log_joint, brute.log_joint, rtol=1e-12, atol=1e-9)
-    assert exact.log_evidence == pytest.approx(brute.log_evidence, rel=1e-12)
+    exact = enumerate_model(small.model, lik)
+    brute = compiled_brute_force(small.model, lik)
+    np.testing.assert_allclose(exact.log_joint, brute, rtol=1e-12, atol=1e-9)
+    assert exact.log_evidence == pytest.approx(float(np.logaddexp.reduce(brute.ravel())), rel=1e-12)
 
 
 def test_run_exact_is_the_enumeration_in_gspi_axis_order(small, tiny_stimulus, tiny_tables, tmp_path):
