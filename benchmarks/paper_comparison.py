@@ -73,6 +73,6 @@ if __name__ == "__main__":
     parser.add_argument("--test", type=int, default=60, help="held-out test stimuli")
     parser.add_argument("--simulations", type=int, default=48, help="GSPI: MCTS simulations per query")
     parser.add_argument("--depth", type=int, default=4, help="GSPI: MCTS depth")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: every core, %s here)" % os.cpu_count())
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
     parser.add_argument("--results-dir", default=str(HERE / "work"), help="where stimuli and results go")
     main(parser.parse_args())
