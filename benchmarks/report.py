@@ -370,6 +370,17 @@ def section_robustness(r):
         rows += ["Issue #12's targets for the default model file:", "", "| target | measured | met |", "|---|---|---|"]
         rows += [f"| {c['check']} | {fmt(c['value'], 3)} | {'yes' if c['met'] else '**no**'} |" for c in r["checks"]]
         rows.append("")
+        rows += [f"Targets met: default {sum(c['met'] for c in r['checks'])} of {len(r['checks'])}" + "".join(
+            f"; {name} (`{r['models'][name]}`) {sum(c['met'] for c in cs)} of {len(cs)}"
+            for name, cs in r.get("checks_by_model", {}).items()) + "."]
+        others = r.get("checks_by_model", {})
+        if others:
+            rows += ["", "The same targets for the other model files judged:", "",
+                     "| target | " + " | ".join(others) + " |", "|---|" + "---|" * len(others)]
+            for k, c in enumerate(r["checks"]):
+                rows.append(f"| {c['check']} | " + " | ".join(
+                    f"{fmt(cs[k]['value'], 3)}{'' if cs[k]['met'] else ' (**no**)'}" for cs in others.values()) + " |")
+        rows.append("")
     return rows
 
 

@@ -18,7 +18,7 @@ relationships, P(stronger) - P(weaker) against the truth); the mean posterior pr
 the rate of confident errors, judgements giving the truth a probability below 0.01 (over the two goals, the
 relationship and the strength comparison of each stimulus). Each result is written as it finishes; a rerun
 resumes. Writes ``benchmarks/results/robustness.json`` (with the issue's targets checked for the default model
-file) and ``docs/results/robustness.png``.
+file, and for every other ``--model`` beside it) and ``docs/results/robustness.png``.
 
 The ``noisy agents`` condition is also judged by an ideal observer (``benchmarks/models/ideal_noisy_agents.py``:
 the default's hypotheses and priors, told the agents' true noise): the ceiling of what that motion shows.
@@ -204,6 +204,9 @@ def main(args):
                 result.setdefault("ideal", {}).setdefault(condition, {})[name] = measured
         result["conditions"][condition] = {name: result["conditions"][condition][name] for name in models}
     result["checks"] = checks(result["conditions"]) if "default" in models else []
+    # the same targets for every other model file judged (--model), to compare candidates for the default
+    result["checks_by_model"] = {name: checks(result["conditions"], name) for name in models
+                                 if name not in ("paper", "default")}
     result.update({
         "n": args.n, "seed": args.seed, "confident_threshold": CONFIDENT,
         "mismatches": {c: m.to_dict() for c, m in CONDITIONS.items()}, "targets": TARGETS,
