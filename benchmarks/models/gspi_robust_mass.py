@@ -17,27 +17,22 @@ import jax.numpy as jnp
 import numpyro
 from jax.scipy.special import logsumexp
 
+from flatland_ppl.models import gspi_robust as base
 from flatland_ppl.models.gspi_robust import *  # noqa: F403  (the default's levels, priors and observer)
-from flatland_ppl.models.gspi_robust import (ACTION_TEMPERATURES, BETAS, ENUM, FORCE_SCALES, LAPSES,
-                                             OBJECTIVE_TEMPERATURES, STRENGTHS, hypothesis_sites, uniform)
 
 MASS_PRIOR = jnp.array([0.25, 0.5, 0.25])  # mass x 1/1.5, x 1, x 1.5
 LEVEL_SHIFT = jnp.array([1, 0, -1])  # ... read the tables one level stronger, at the level, one level weaker
 
 
 def model(likelihood):
-    goals, strengths, alphas = hypothesis_sites(likelihood)
-    noise = {"beta": numpyro.sample("beta", uniform(len(BETAS)), infer=ENUM),
-             "action_temperature": numpyro.sample("action_temperature", uniform(len(ACTION_TEMPERATURES)),
-                                                  infer=ENUM),
-             "lapse": numpyro.sample("lapse", uniform(len(LAPSES)), infer=ENUM),
-             "objective_temperature": numpyro.sample("objective_temperature", uniform(len(OBJECTIVE_TEMPERATURES)),
-                                                     infer=ENUM),
-             "force_scale": numpyro.sample("force_scale", uniform(len(FORCE_SCALES)), infer=ENUM)}
+    goals, strengths, alphas = base.hypothesis_sites(likelihood)
+    levels = {"beta": base.BETAS, "action_temperature": base.ACTION_TEMPERATURES, "lapse": base.LAPSES,
+              "objective_temperature": base.OBJECTIVE_TEMPERATURES, "force_scale": base.FORCE_SCALES}
+    noise = {name: numpyro.sample(name, base.uniform(len(v)), infer=base.ENUM) for name, v in levels.items()}
     dims = max(jnp.ndim(v) for v in (*goals, *strengths, *alphas, *noise.values()))
     first, second = (LEVEL_SHIFT.reshape(shape + (1,) * dims) for shape in ((3, 1), (1, 3)))
-    effective = [jnp.clip(strengths[0] + first, 0, len(STRENGTHS) - 1),
-                 jnp.clip(strengths[1] + second, 0, len(STRENGTHS) - 1)]
+    effective = [jnp.clip(strengths[0] + first, 0, len(base.STRENGTHS) - 1),
+                 jnp.clip(strengths[1] + second, 0, len(base.STRENGTHS) - 1)]
     log_lik = likelihood(goals, effective, alphas, **noise)  # (3, 3, *hypotheses)
     log_prior = (jnp.log(MASS_PRIOR)[:, None] + jnp.log(MASS_PRIOR)[None, :]).reshape((3, 3) + (1,) * dims)
     numpyro.factor("trajectory", logsumexp(log_lik + log_prior, axis=(0, 1)))
