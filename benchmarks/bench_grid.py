@@ -7,6 +7,8 @@ time into a fresh folder (so the likelihood tables are computed afresh: the same
 and timed as a whole process; then, in this process and on tables computed once, the part that differs is
 timed on its own: enumeration with the model file (the contraction over every noise level included) and the
 summary (the filtered posterior after every step). Target: the default costs at most 1.2 x the paper's.
+``--model NAME=PATH`` adds a candidate model file (for example ``benchmarks/models/gspi_robust_mass.py``),
+timed the same way and reported with its own ratio to the paper's.
 
 Usage:  .venv/bin/python benchmarks/bench_grid.py --workers 2 --repeat 3
 """
@@ -44,7 +46,7 @@ def whole_runs(model: Path, repeat: int, workers: int) -> list[float]:
     return out
 
 
-def parts(workers: int) -> dict:
+def parts(models: dict, workers: int) -> dict:
     """In one process: the tables once, then each model file's enumeration and summary on them."""
     import jax
 
@@ -61,7 +63,7 @@ def parts(workers: int) -> dict:
         started = time.perf_counter()
         run_exact(stim, MODELS["default"], execution=execution)  # computes and caches the tables (and predictions)
         out["tables_and_first_run_seconds"] = time.perf_counter() - started
-        for name, model in MODELS.items():
+        for name, model in models.items():
             started = time.perf_counter()
             run = run_exact(stim, model, execution=execution)
             enumerated = time.perf_counter()
@@ -73,16 +75,24 @@ def parts(workers: int) -> dict:
 
 
 def main(args):
-    runs = {name: whole_runs(model, args.repeat, args.workers) for name, model in MODELS.items()}
+    models = dict(MODELS)
+    for spec in args.model or []:
+        name, _, path = spec.partition("=")
+        if not path or name in models:
+            sys.exit(f"bench_grid.py: --model takes NAME=PATH with a new NAME, got {spec!r}")
+        models[name] = (ROOT / path).resolve()
+    runs = {name: whole_runs(model, args.repeat, args.workers) for name, model in models.items()}
     medians = {name: statistics.median(v) for name, v in runs.items()}
     result = {
-        "stimulus": str(STIMULUS.relative_to(ROOT)), "models": {k: str(v.relative_to(ROOT)) for k, v in MODELS.items()},
+        "stimulus": str(STIMULUS.relative_to(ROOT)), "models": {k: str(v.relative_to(ROOT)) for k, v in models.items()},
         "whole_run_seconds": runs, "median_seconds": medians, "ratio": medians["default"] / medians["paper"],
-        "target_ratio": 1.2, "parts": parts(args.workers), "workers": args.workers, "repeat": args.repeat,
+        "candidate_ratios": {k: medians[k] / medians["paper"] for k in models if k not in MODELS},
+        "target_ratio": 1.2, "parts": parts(models, args.workers), "workers": args.workers, "repeat": args.repeat,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
-        "command": f"benchmarks/bench_grid.py --workers {args.workers} --repeat {args.repeat}",
+        "command": f"benchmarks/bench_grid.py --workers {args.workers} --repeat {args.repeat}"
+                   + "".join(f" --model {m}" for m in args.model or []),
     }
-    save_result("grid_speed", result, measures=PACKAGE)
+    save_result("grid_speed", result, measures=[*PACKAGE, "benchmarks/models/**"] if args.model else PACKAGE)
     print(json.dumps(result, indent=1))
 
 
@@ -90,4 +100,5 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--model", action="append", help="a candidate model file to time beside them, NAME=PATH")
     main(parser.parse_args())

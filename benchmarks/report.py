@@ -330,7 +330,8 @@ def section_grid_speed(r):
         p = r["parts"][name]
         rows.append(f"| {name} (`{path}`) | {p['hypotheses']:,} | {fmt(r['median_seconds'][name], 1)} | "
                     f"{fmt(p['enumeration_seconds'])} | {fmt(p['summary_seconds'])} |")
-    rows += ["", f"Ratio default / paper: **{fmt(r['ratio'])}** (target ≤ {r['target_ratio']}).", ""]
+    rows += ["", f"Ratio default / paper: **{fmt(r['ratio'])}** (target ≤ {r['target_ratio']})" + "".join(
+        f"; {name} / paper: {fmt(v)}" for name, v in r.get("candidate_ratios", {}).items()) + ".", ""]
     return rows
 
 
