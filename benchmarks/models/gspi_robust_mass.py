@@ -10,7 +10,10 @@ approximation (the strongest agent, lighter than it looks, moves like the strong
 
 The mass factors are summed out inside the factor, not declared as sites: P(x | H) = sum_m P(m) P(x | H, m),
 over two fresh leading axes left of every enumerated site's axis, so the posterior, the summary and every
-output have the default model's sites. A model file is Python that runs with your rights.
+output have the default model's sites. The final posterior is exact; the timeline (the filtered posterior after
+each step) is not: GSPI reads it from the per-step likelihoods at the nominal strengths, and the mass factors'
+correction, summed over the whole stimulus, then counts as prior. Read this model file's final judgements only.
+A model file is Python that runs with your rights.
 """
 
 import jax.numpy as jnp
