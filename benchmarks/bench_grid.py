@@ -74,13 +74,20 @@ def parts(models: dict, workers: int) -> dict:
     return out
 
 
-def main(args):
+def candidate_models(specs: list[str] | None, parser: argparse.ArgumentParser) -> dict[str, Path]:
+    """The paper's and the default model files and each ``--model NAME=PATH`` (a bad one: exit status 2)."""
     models = dict(MODELS)
-    for spec in args.model or []:
+    for spec in specs or []:
         name, _, path = spec.partition("=")
-        if not path or name in models:
-            sys.exit(f"bench_grid.py: --model takes NAME=PATH with a new NAME, got {spec!r}")
+        if not name or not path or name in models:
+            parser.error(f"--model takes NAME=PATH with a new NAME, got {spec!r}")
+        if not (ROOT / path).is_file():
+            parser.error(f"--model {spec}: no such model file")
         models[name] = (ROOT / path).resolve()
+    return models
+
+
+def main(args, models: dict[str, Path]):
     runs = {name: whole_runs(model, args.repeat, args.workers) for name, model in models.items()}
     medians = {name: statistics.median(v) for name, v in runs.items()}
     result = {
@@ -101,4 +108,5 @@ if __name__ == "__main__":
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--model", action="append", help="a candidate model file to time beside them, NAME=PATH")
-    main(parser.parse_args())
+    args = parser.parse_args()
+    main(args, candidate_models(args.model, parser))
