@@ -20,7 +20,9 @@ The generative process simulated here (``simulate_from_prior``) is the one GSPI 
    scene's goal labels. (``sample_prior_hypotheses`` draws many at once with ``jax.vmap``, to check a prior.);
 3. the minds are built from H as GSPI reads it: agent k's goal is ``personal_goals(scene, agent)[g]``, its
    strength ``STRENGTHS[f]``, its alpha ``ALPHAS[a]`` towards the other agent (0 towards itself), and its
-   own weight ``OWN_WEIGHT_WHEN_SOCIAL`` if that alpha is not 0, else 1;
+   own weight ``OWN_WEIGHT_WHEN_SOCIAL`` if that alpha is not 0, else 1; with ``MASS_FACTORS`` each agent's
+   mass factor is drawn from ``MASS_PRIOR`` and its strength is the level that mass makes it act at, as the
+   likelihood reads it (``contraction.mass_marginal``);
 4. the agents act with ``flatland_ppl.agents.episodes.run_episode`` under the planner the observer assumes: the
    model file's action temperature, lapse and objective temperature (the drawn levels where the model
    file makes them latent sites), and the MCTS simulations and depth that inference uses. The observed state
@@ -185,14 +187,16 @@ def sample_prior_hypotheses(mf: ModelFile, agent_names, n_goals: int, rng_key, n
 
 def streams(seed: int, index: int) -> dict:
     """The independent random streams of SBC stimulus ``index``, from ``SeedSequence([seed, index])`` alone."""
-    scene, prior, episode, pit, inference = np.random.SeedSequence([seed, index]).spawn(5)
+    scene, prior, episode, pit, inference, mass = np.random.SeedSequence([seed, index]).spawn(6)
     return {"scene": np.random.default_rng(scene), "prior": int(prior.generate_state(1)[0] % 2**31),
             "episode": np.random.default_rng(episode), "pit": np.random.default_rng(pit),
-            "inference": int(inference.generate_state(1)[0] % 2**31)}
+            "inference": int(inference.generate_state(1)[0] % 2**31), "mass": np.random.default_rng(mass)}
 
 
-def minds_from_hypothesis(scene, hypothesis: dict, mf: ModelFile) -> tuple[AgentMind, ...]:
-    """The agents' minds of H = {site: index}, as GSPI's likelihood reads them."""
+def minds_from_hypothesis(scene, hypothesis: dict, mf: ModelFile, masses: dict | None = None) -> tuple[AgentMind, ...]:
+    """The agents' minds of H = {site: index}, as GSPI's likelihood reads them; ``masses`` ({agent name: index
+    into ``MASS_FACTORS``}) moves each agent's strength to the level its mass makes it act at (clipped to the
+    grid), as the likelihood reads a hypothesis with that mass."""
     agents = scene.agent_indices
     minds = []
     for k, a in enumerate(agents):
@@ -201,7 +205,10 @@ def minds_from_hypothesis(scene, hypothesis: dict, mf: ModelFile) -> tuple[Agent
         level = mf.alphas[hypothesis[f"alpha_{name}"]]
         alpha = tuple(0.0 if j == k else float(level) for j in range(len(agents)))
         own = mf.observer.own_weight_when_social if level != 0 else 1.0
-        minds.append(AgentMind(goal, float(mf.strengths[hypothesis[f"strength_{name}"]]), alpha, own_weight=own))
+        level = hypothesis[f"strength_{name}"]
+        if masses:
+            level = min(max(level + mf.mass_shifts[masses[name]], 0), len(mf.strengths) - 1)
+        minds.append(AgentMind(goal, float(mf.strengths[level]), alpha, own_weight=own))
     return tuple(minds)
 
 
@@ -219,7 +226,9 @@ def simulate_from_prior(mf, index: int, seed: int, *, duration: float = 3.0, sim
     prepared = prepare(scene, mf)
     names, labels = prepared.agent_names, prepared.personal_labels
     hypothesis = sample_prior_hypothesis(mf, names, prepared.n_goals, rngs["prior"], goal_labels=labels)
-    minds = minds_from_hypothesis(scene, hypothesis, mf)
+    masses = ({name: int(rngs["mass"].choice(len(mf.mass_factors), p=mf.mass_prior)) for name in names}
+              if mf.mass_factors else None)
+    minds = minds_from_hypothesis(scene, hypothesis, mf, masses)
     observer = mf.observer.replace(**{site: levels[hypothesis[site]] for site, levels in mf.noise.items()})
     config = replace(config, action_temperature=observer.action_temperature, lapse=observer.lapse,
                      objective_temperature=observer.objective_temperature)
@@ -229,6 +238,7 @@ def simulate_from_prior(mf, index: int, seed: int, *, duration: float = 3.0, sim
                          perturb=perturb)
     truth = dict(stim.ground_truth)
     truth["generator"] = {**truth["generator"], "prior_indices": hypothesis, "model_file": str(mf.path),
+                          **({"mass_indices": masses} if masses else {}),
                           "sampler": "flatland_ppl.evaluation.calibration.simulate_from_prior"}
     return replace(stim, ground_truth=truth, metadata={**stim.metadata, "created_by": "flatland calibration"})
 

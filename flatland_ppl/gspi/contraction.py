@@ -240,14 +240,22 @@ class GSPILikelihood:
     contracted in JAX. ``likelihood(goals, strengths, alphas, **noise)`` takes per-agent index arrays
     (broadcastable, as produced by enumeration) and, for each noise level the model file declares
     (``noise_grids``: ``beta``, ``action_temperature``, ``lapse``, ``objective_temperature``), an index array into its levels; it returns
-    log P(trajectory | H) with their broadcast shape.
+    log P(trajectory | H) with their broadcast shape. With ``mass_shifts`` (the model file's ``MASS_FACTORS`` as
+    strength-level shifts, ``ModelFile.mass_shifts``) and their ``mass_prior``, each agent's mass is summed out:
+    log sum_{m_i, m_j} p(m_i) p(m_j) P(trajectory | H at the strength levels f + shift(m), clipped to the grid).
     """
 
     def __init__(self, tables_fn, *, n_goals: int, strengths: Sequence[float], alphas: Sequence[float],
                  agent_names: Sequence[str], goal_labels: Sequence[Sequence[str]], observer: Observer = Observer(),
                  noise_grids: dict[str, tuple[float, ...]] | None = None, state_dims: int | None = None,
-                 velocity_weight: float | None = None):
+                 velocity_weight: float | None = None, mass_shifts: Sequence[int] = (),
+                 mass_prior: Sequence[float] = ()):
+        if len(mass_shifts) != len(mass_prior):
+            raise SettingsError(f"GSPI likelihood: {len(mass_shifts)} mass shifts for {len(mass_prior)} "
+                                "probabilities")
         self._tables_fn = tables_fn
+        self.mass_shifts = tuple(int(k) for k in mass_shifts)
+        self.mass_prior = tuple(float(p) for p in mass_prior)
         self.n_goals = n_goals
         self.strengths = tuple(strengths)
         self.alphas = tuple(alphas)
@@ -316,5 +324,29 @@ class GSPILikelihood:
                                 f"{sorted(self.noise_grids) or 'none'}; the model passed {sorted(noise) or 'none'}")
         values = (goals[0], strengths[0], alphas[0], goals[1], strengths[1], alphas[1],
                   *(noise[n] for n in self.noise_grids))
+        if self.mass_shifts:
+            return mass_marginal(self.grid(), values, self.mass_shifts, self.mass_prior)
         idx = jnp.broadcast_arrays(*(jnp.asarray(v, dtype=jnp.int32) for v in values))
         return self.grid()[tuple(idx)]
+
+
+def mass_marginal(grid: jnp.ndarray, values: Sequence, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
+    """log sum_{m_i, m_j} p(m_i) p(m_j) grid[g_i, f_i + s(m_i), alpha_i, g_j, f_j + s(m_j), alpha_j, *levels] for
+    the broadcast index arrays ``values`` (in the grid's axis order), the strength levels clipped to the grid:
+    each agent's mass factor summed out (``ModelFile.mass_shifts``)."""
+    from jax.scipy.special import logsumexp
+
+    idx = list(jnp.broadcast_arrays(*(jnp.asarray(v, dtype=jnp.int32) for v in values)))
+    dims, n, top = idx[0].ndim, len(shifts), grid.shape[1] - 1
+    shift = jnp.asarray(shifts, dtype=jnp.int32)
+    idx[1] = jnp.clip(idx[1] + shift.reshape((n, 1) + (1,) * dims), 0, top)  # two new leading axes: m_i, m_j
+    idx[4] = jnp.clip(idx[4] + shift.reshape((1, n) + (1,) * dims), 0, top)
+    log_p = jnp.log(jnp.asarray(prior, dtype=grid.dtype))
+    log_prior = (log_p[:, None] + log_p[None, :]).reshape((n, n) + (1,) * dims)
+    return logsumexp(grid[tuple(idx)] + log_prior, axis=(0, 1))
+
+
+def mass_marginal_grid(grid: jnp.ndarray, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
+    """``mass_marginal`` at every hypothesis of ``grid``: the same shape."""
+    axes = [jnp.arange(k).reshape((-1,) + (1,) * (grid.ndim - 1 - a)) for a, k in enumerate(grid.shape)]
+    return mass_marginal(grid, axes, shifts, prior)

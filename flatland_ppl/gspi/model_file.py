@@ -19,6 +19,13 @@ value of that field. A latent beta needs a kernel that is a density over the obs
 (``Observer(kernel="laplace")`` or ``"mixture"``), since the paper's ``exp(-beta d)`` always prefers the
 smallest beta.
 
+Each agent's mass can be unknown to the observer: ``MASS_FACTORS = (m_1, ...)`` (optional) declares factors of
+its nominal mass and ``MASS_PRIOR`` (optional; default uniform) their probabilities. A push of force f on a body
+of m times its mass moves it like a push of f / m, so with a geometric ``STRENGTHS`` grid of ratio r and factors
+that are powers of r, hypothesis (f_k, m) reads the tables at level k - log_r(m) (clipped to the grid). The
+likelihood sums the factors out (``GSPILikelihood``): they are not sites, and a mass difference is not read as a
+strength difference.
+
 ``GOAL_TYPES`` (optional; default the paper's ``("on", "approach")``) names the goal types whose instances
 make up each agent's personal goals (``flatland_ppl.agents.goals.GOAL_TYPES``: ``on``, ``approach``, ``touch``,
 ``avoid``); the number of goals, ``likelihood.n_goals``, follows from them and the scene's entities.
@@ -161,6 +168,16 @@ class ModelFile:
     strength_range: tuple[float, float] | None = None  # (lo, hi) of continuous strengths; None for a grid
     noise_grids: tuple[tuple[str, tuple[float, ...]], ...] = ()  # ((site, levels), ...) of latent noise levels
     goal_types: tuple[str, ...] = PAPER_GOAL_TYPES  # the goal types of the hypothesis space
+    mass_factors: tuple[float, ...] = ()  # each agent's mass as a factor of its nominal one (summed out); () none
+    mass_prior: tuple[float, ...] = ()  # their probabilities
+
+    @property
+    def mass_shifts(self) -> tuple[int, ...]:
+        """The strength level each mass factor moves a hypothesis to: -log_r(m) for the grid's ratio r."""
+        if not self.mass_factors:
+            return ()
+        ratio = self.strengths[1] / self.strengths[0]
+        return tuple(-round(math.log(m) / math.log(ratio)) for m in self.mass_factors)
 
     @property
     def noise(self) -> dict[str, tuple[float, ...]]:
@@ -287,7 +304,37 @@ def load_model_file(path: str | Path | None = None) -> ModelFile:
         goal_types = check_goal_types(getattr(module, "GOAL_TYPES", PAPER_GOAL_TYPES), "GOAL_TYPES")
     except SettingsError as err:
         raise ModelError(f"{path}: {err}") from None
-    return ModelFile(path, model, strengths, alphas, observer, strength_range, tuple(noise), goal_types)
+    masses, mass_prior = _masses(module, path, strengths, strength_range)
+    return ModelFile(path, model, strengths, alphas, observer, strength_range, tuple(noise), goal_types, masses,
+                     mass_prior)
+
+
+def _masses(module, path: Path, strengths: tuple[float, ...], strength_range) -> tuple[tuple, tuple]:
+    """``MASS_FACTORS`` and ``MASS_PRIOR``, checked against the strength grid (see the module's docstring)."""
+    if not hasattr(module, "MASS_FACTORS"):
+        if hasattr(module, "MASS_PRIOR"):
+            raise ModelError(f"{path}: MASS_PRIOR needs MASS_FACTORS, the mass factors it gives probabilities to")
+        return (), ()
+    factors = _numbers(module, "MASS_FACTORS", path)
+    if strength_range is not None:
+        raise ModelError(f"{path}: MASS_FACTORS read a strength grid (STRENGTHS); continuous strengths take none")
+    if any(m <= 0 for m in factors) or len(set(factors)) != len(factors):
+        raise ModelError(f"{path}: MASS_FACTORS must be distinct positive factors, got {factors}")
+    ratios = [b / a for a, b in zip(strengths, strengths[1:])]
+    if len(strengths) < 2 or ratios[0] <= 1 or any(abs(r / ratios[0] - 1) > 1e-9 for r in ratios):
+        raise ModelError(f"{path}: MASS_FACTORS need a geometric STRENGTHS grid, increasing by one ratio, got "
+                         f"{strengths}")
+    powers = [math.log(m) / math.log(ratios[0]) for m in factors]
+    bad = [m for m, k in zip(factors, powers) if abs(k - round(k)) > 1e-9]
+    if bad:
+        raise ModelError(f"{path}: each of MASS_FACTORS must be a power of the STRENGTHS grid's ratio "
+                         f"{ratios[0]:g}; {bad[0]:g} is not")
+    prior = _numbers(module, "MASS_PRIOR", path) if hasattr(module, "MASS_PRIOR") else (1 / len(factors),) * len(
+        factors)
+    if len(prior) != len(factors) or any(p < 0 for p in prior) or abs(sum(prior) - 1) > 1e-9:
+        raise ModelError(f"{path}: MASS_PRIOR must give each of the {len(factors)} MASS_FACTORS a probability, "
+                         f"summing to 1, got {prior}")
+    return factors, prior
 
 
 __all__ = ["DEFAULT_MODEL", "ExitCalled", "guarded_model", "no_exit", "MODEL_TIMEOUT", "ModelFile", "model_line", "model_timeout", "time_limit", "NOISE_GRIDS", "OBSERVER_CONSTANTS", "ROOT_MODELS", "load_model_file"]

@@ -204,6 +204,9 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
     if mf.continuous:
         raise SettingsError(f"{mf.path}: online SMC reads grid model files (STRENGTHS); continuous strengths "
                             "are sampled by flatland_ppl.gspi.continuous")
+    if mf.mass_factors:
+        raise SettingsError(f"{mf.path}: online SMC does not sum out MASS_FACTORS (its steps' weights would need "
+                            "each particle's mass); use exact enumeration (--method enum)")
     agents = scene.agent_indices
     log_prior = prior_grid(prepared)
     alphas = mf.alphas

@@ -77,7 +77,8 @@ class Prepared:
                               alphas=self.model.alphas, agent_names=self.agent_names,
                               goal_labels=self.personal_labels, observer=self.observer,
                               noise_grids=self.noise_grids, state_dims=self.state_dims,
-                              velocity_weight=self.tables.velocity_weight)
+                              velocity_weight=self.tables.velocity_weight, mass_shifts=self.model.mass_shifts,
+                              mass_prior=self.model.mass_prior)
 
 
 def needs_predictions(model: ModelFile, observer: Observer) -> bool:

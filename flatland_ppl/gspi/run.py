@@ -37,8 +37,16 @@ class ExactRun(NamedTuple):
 
     @property
     def log_prior(self) -> np.ndarray:
-        """(G, F, K, G, F, K) log p(H) as the model file declares it."""
-        return self.log_joint - self.step_log_likelihoods.sum(axis=0)
+        """(G, F, K, G, F, K) log p(H) as the model file declares it (the log joint less the likelihood: with
+        ``MASS_FACTORS``, the mass mixture of the steps' summed log-likelihoods)."""
+        total = self.step_log_likelihoods.sum(axis=0)
+        mf = self.prepared.model
+        if mf.mass_factors:
+            from flatland_ppl.gspi.contraction import mass_marginal_grid
+
+            with jax.enable_x64(True):
+                total = np.asarray(mass_marginal_grid(jax.numpy.asarray(total), mf.mass_shifts, mf.mass_prior))
+        return self.log_joint - total
 
 
 def enumerate_checked(prepared: Prepared, likelihood) -> tuple[EnumerationResult, np.ndarray]:

@@ -53,7 +53,8 @@ def summarise(run) -> GSPISummary:
         p = run.prepared
         return summarise_grid(run.log_joint, run.step_log_likelihoods, strengths=p.model.strengths,
                               alphas=p.model.alphas, agent_names=p.agent_names, goal_labels=p.goal_labels,
-                              times=run.times, noise_grids=p.noise_grids)
+                              times=run.times, noise_grids=p.noise_grids,
+                              masses=(p.model.mass_shifts, p.model.mass_prior) if p.model.mass_factors else None)
     if isinstance(run, OnlineRun):
         p = run.prepared
         posts = np.asarray(run.smc.posteriors)
@@ -66,14 +67,20 @@ def summarise(run) -> GSPISummary:
 
 
 def summarise_grid(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, alphas, agent_names, goal_labels,
-                   times: np.ndarray, noise_grids: dict | None = None) -> GSPISummary:
+                   times: np.ndarray, noise_grids: dict | None = None, masses: tuple | None = None) -> GSPISummary:
     """Summaries from the log joint over (g_i, f_i, alpha_i, g_j, f_j, alpha_j, *noise levels) and the per-step
-    log-likelihoods (T, ...)."""
+    log-likelihoods (T, ...); ``masses`` = (shifts, prior) when each agent's mass is summed out
+    (``contraction.mass_marginal``): the likelihood of the steps so far is then the mass mixture of their sum."""
     log_ev = float(np.logaddexp.reduce(joint_grid.ravel()))
     # filtered posterior after each step: prior x the likelihood of the steps so far
-    log_prior = joint_grid - step_ll.sum(axis=0)
-    if joint_grid.ndim > 6:  # noise levels: the filtered posterior in JAX, their axes summed out step by step
-        timeline = [label_probs(p, alphas)[0] for p in _filtered_core_posteriors(log_prior, step_ll)]
+    if masses:
+        from flatland_ppl.gspi.contraction import mass_marginal_grid
+
+        log_prior = joint_grid - np.asarray(mass_marginal_grid(jnp_array(step_ll.sum(axis=0)), *masses))
+    else:
+        log_prior = joint_grid - step_ll.sum(axis=0)
+    if joint_grid.ndim > 6 or masses:  # the filtered posterior in JAX, noise axes summed out step by step
+        timeline = [label_probs(p, alphas)[0] for p in _filtered_core_posteriors(log_prior, step_ll, masses)]
     else:
         cumulative = np.cumsum(step_ll, axis=0) + log_prior[None]
         timeline = [label_probs(np.exp(c - np.logaddexp.reduce(c.ravel())), alphas)[0] for c in cumulative]
@@ -82,21 +89,40 @@ def summarise_grid(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, al
                                times=times, noise_grids=noise_grids)
 
 
-def _filtered_core_posteriors(log_prior: np.ndarray, step_ll: np.ndarray) -> np.ndarray:
+def jnp_array(x):
+    import jax
+    import jax.numpy as jnp
+
+    with jax.enable_x64(True):
+        return jnp.asarray(x)
+
+
+def _filtered_core_posteriors(log_prior: np.ndarray, step_ll: np.ndarray, masses: tuple | None = None) -> np.ndarray:
     """p(g_i, f_i, alpha_i, g_j, f_j, alpha_j | x_{1:t}) for every t, (T, G, F, K, G, F, K), from a grid with
-    trailing noise axes (a scan over the steps: the full grid is never held once per step)."""
+    trailing noise axes (a scan over the steps: the full grid is never held once per step); with ``masses``
+    (shifts, prior) the steps' summed likelihood is mixed over each agent's mass at every step."""
     import jax
     import jax.numpy as jnp
     from jax.scipy.special import logsumexp
 
+    from flatland_ppl.gspi.contraction import mass_marginal_grid
+
     with jax.enable_x64(True):
         @jax.jit
         def core(prior, steps):
-            def step(cumulative, ll):
+            def step(cumulative, ll):  # cumulative: log prior + the steps so far
                 cumulative = cumulative + ll
                 p = jnp.exp(cumulative - logsumexp(cumulative))
                 return cumulative, p.sum(axis=tuple(range(6, p.ndim)))
 
+            def mass_step(cumulative, ll):  # cumulative: the steps so far, at the tables' strength levels
+                cumulative = cumulative + ll
+                joint = prior + mass_marginal_grid(cumulative, *masses)
+                p = jnp.exp(joint - logsumexp(joint))
+                return cumulative, p.sum(axis=tuple(range(6, p.ndim)))
+
+            if masses:
+                return jax.lax.scan(mass_step, jnp.zeros_like(prior), steps)[1]
             return jax.lax.scan(step, prior, steps)[1]
 
         return np.asarray(core(jnp.asarray(log_prior), jnp.asarray(step_ll)))

@@ -1,41 +1,48 @@
-"""``benchmarks/models/gspi_robust_mass.py``, the observer that does not know the agents' masses: its mass factors,
-summed out inside the factor, against the sum written out by hand, and the strength posterior by hand."""
+"""Each agent's mass unknown to the observer (``MASS_FACTORS``; ``benchmarks/models/gspi_robust_mass.py``): the
+likelihood's sum over the mass factors against the sum written out by hand, the strength posterior by hand, the
+timeline against the filtered posterior by hand, the DataTree's per-step log-likelihoods, SBC's simulated
+strengths, and the model-file errors."""
 
 import itertools
+import textwrap
 from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from flatland_ppl.errors import ModelError, SettingsError
+from flatland_ppl.gspi.contraction import GSPILikelihood
 from flatland_ppl.gspi.model_file import load_model_file
 from flatland_ppl.inference import enumerate_model
+from flatland_ppl.results.summary import summarise_grid
 
 MASS_MODEL = Path(__file__).parents[2] / "benchmarks" / "models" / "gspi_robust_mass.py"
-NOISE = ("beta", "action_temperature", "lapse", "objective_temperature", "force_scale")
+NOISE = {"beta": (10.0, 20.0, 40.0, 80.0), "action_temperature": (0.05, 0.3), "lapse": (0.05, 0.2),
+         "objective_temperature": (0.05, 0.5), "force_scale": (1.0, 3.0)}
 MASS_PRIOR = (0.25, 0.5, 0.25)  # mass x 1/1.5, x 1, x 1.5 ...
 SHIFT = (1, 0, -1)  # ... moves like a push one strength level stronger, the same, one weaker
+SHAPE = (2, 3, 3, 2, 3, 3, 4, 2, 2, 2, 2)
 
 
-class GridLikelihood:
-    """A stand-in for ``GSPILikelihood``: log P(x | H) read from a given grid over (goal, strength, alpha) per
-    agent and the five noise sites."""
+def demo():
+    from flatland_ppl.physics.stimulus import load_stimulus
 
-    agent_names = ("a", "b")
-
-    def __init__(self, grid):
-        self.grid = jnp.asarray(grid)
-        self.n_goals = grid.shape[0]
-
-    def __call__(self, goals, strengths, alphas, **noise):
-        assert set(noise) == set(NOISE)
-        values = (goals[0], strengths[0], alphas[0], goals[1], strengths[1], alphas[1], *(noise[n] for n in NOISE))
-        return self.grid[tuple(jnp.broadcast_arrays(*(jnp.asarray(v, dtype=jnp.int32) for v in values)))]
+    return load_stimulus(Path(__file__).parents[2] / "docs" / "demo" / "stimulus.npz")
 
 
 @pytest.fixture(scope="module")
 def mass_model():
     return load_model_file(MASS_MODEL)
+
+
+def likelihood_on(grid, mf):
+    """The package's likelihood with a given log P(x | H) grid in place of the planner's tables."""
+    lik = GSPILikelihood(None, n_goals=grid.shape[0], strengths=mf.strengths, alphas=mf.alphas,
+                         agent_names=("a", "b"), goal_labels=[[f"g{k}" for k in range(grid.shape[0])]] * 2,
+                         noise_grids=NOISE, mass_shifts=mf.mass_shifts, mass_prior=mf.mass_prior)
+    lik._grid = jnp.asarray(grid)
+    return lik
 
 
 def prior(shape):
@@ -48,31 +55,126 @@ def prior(shape):
     return p * alpha[None, None, :, None, None, :, None, None, None, None, None]
 
 
-def test_the_mass_factors_are_summed_out_as_written_by_hand(mass_model):
-    shape = (2, 3, 3, 2, 3, 3, 4, 2, 2, 2, 2)
-    grid = np.random.default_rng(3).normal(0.0, 3.0, size=shape)
-    result = enumerate_model(mass_model.model, GridLikelihood(grid))
-    assert result.sites[:6] == ("goal_a", "strength_a", "alpha_a", "goal_b", "strength_b", "alpha_b")
-    assert result.sites[6:] == NOISE  # no mass site: the factors are summed out
-    likelihood = np.zeros(shape)
-    for index in itertools.product(*(range(n) for n in shape)):
+def mixture_by_hand(grid):
+    """sum over both agents' mass factors of p(m_i) p(m_j) exp(grid at the levels they read), written out."""
+    out = np.zeros(grid.shape)
+    for index in itertools.product(*(range(n) for n in grid.shape)):
         g0, f0, a0, g1, f1, a1, *noise = index
-        likelihood[index] = sum(MASS_PRIOR[m0] * MASS_PRIOR[m1] * np.exp(grid[(g0, min(max(f0 + SHIFT[m0], 0), 2), a0,
-                                                                                g1, min(max(f1 + SHIFT[m1], 0), 2), a1,
-                                                                                *noise)])
-                                for m0 in range(3) for m1 in range(3))
-    joint = prior(shape) * likelihood
+        out[index] = sum(MASS_PRIOR[m0] * MASS_PRIOR[m1] * np.exp(grid[(g0, min(max(f0 + SHIFT[m0], 0), 2), a0,
+                                                                        g1, min(max(f1 + SHIFT[m1], 0), 2), a1,
+                                                                        *noise)])
+                         for m0 in range(3) for m1 in range(3))
+    return out
+
+
+def test_the_model_file_declares_the_factors_as_strength_level_shifts(mass_model):
+    assert mass_model.mass_factors == (1 / 1.5, 1.0, 1.5) and mass_model.mass_prior == MASS_PRIOR
+    assert mass_model.mass_shifts == SHIFT
+
+
+def test_the_mass_factors_are_summed_out_as_written_by_hand(mass_model):
+    grid = np.random.default_rng(3).normal(0.0, 3.0, size=SHAPE)
+    result = enumerate_model(mass_model.model, likelihood_on(grid, mass_model))
+    assert result.sites == ("goal_a", "strength_a", "alpha_a", "goal_b", "strength_b", "alpha_b", *NOISE)
+    joint = prior(SHAPE) * mixture_by_hand(grid)
     np.testing.assert_allclose(result.posterior, joint / joint.sum(), rtol=1e-10, atol=1e-14)
 
 
 def test_a_strong_light_agent_is_read_as_perhaps_a_weaker_one(mass_model):
     """Motion that only effective strengths (45, 20) explain: agent a is 45 at its mass or lighter (P 3/4), or 30
     and lighter (1/4); agent b is 20 at its mass or heavier (3/4), or 30 and heavier (1/4)."""
-    shape = (2, 3, 3, 2, 3, 3, 4, 2, 2, 2, 2)
-    grid = np.full(shape, -200.0)
+    grid = np.full(SHAPE, -200.0)
     grid[:, 2, :, :, 0] = 0.0
-    result = enumerate_model(mass_model.model, GridLikelihood(grid))
-    strength_a = result.posterior.sum(axis=tuple(k for k in range(len(shape)) if k != 1))
-    strength_b = result.posterior.sum(axis=tuple(k for k in range(len(shape)) if k != 4))
+    result = enumerate_model(mass_model.model, likelihood_on(grid, mass_model))
+    strength_a = result.posterior.sum(axis=tuple(k for k in range(len(SHAPE)) if k != 1))
+    strength_b = result.posterior.sum(axis=tuple(k for k in range(len(SHAPE)) if k != 4))
     np.testing.assert_allclose(strength_a, [0.0, 0.25, 0.75], atol=1e-12)
     np.testing.assert_allclose(strength_b, [0.75, 0.25, 0.0], atol=1e-12)
+
+
+def test_the_timeline_is_the_filtered_posterior_with_the_masses_summed_out_at_every_step(mass_model):
+    """p(H | x_1..t) = p(H) sum_m p(m) prod_{s <= t} L_s(H at m's levels), by hand at every step, against the
+    summary's timeline; without the masses in the timeline the first steps come out otherwise."""
+    rng = np.random.default_rng(5)
+    shape = (2, 3, 3, 2, 3, 3)
+    steps = rng.normal(0.0, 2.0, size=(4, *shape))
+    p_h = prior(shape + (1,) * 5).reshape(shape)
+    labels = [["g0", "g1"]] * 2
+    by_hand = []
+    for t in range(1, 5):
+        joint = p_h * mixture_by_hand(steps[:t].sum(axis=0))
+        by_hand.append(joint / joint.sum())
+    with np.errstate(divide="ignore"):  # hypotheses the prior rules out: log 0
+        log_joint = np.log(p_h) + np.log(mixture_by_hand(steps.sum(axis=0)))
+    masses = (mass_model.mass_shifts, mass_model.mass_prior)
+    summary = summarise_grid(log_joint, steps, strengths=mass_model.strengths, alphas=mass_model.alphas,
+                             agent_names=("a", "b"), goal_labels=labels, times=np.arange(1.0, 5.0), masses=masses)
+    from flatland_ppl.results.summary import label_probs
+
+    np.testing.assert_allclose(summary.timeline_probs, [label_probs(p, mass_model.alphas)[0] for p in by_hand],
+                               rtol=1e-9, atol=1e-12)
+    unmixed = summarise_grid(log_joint, steps, strengths=mass_model.strengths, alphas=mass_model.alphas,
+                             agent_names=("a", "b"), goal_labels=labels, times=np.arange(1.0, 5.0))
+    assert not np.allclose(unmixed.timeline_probs[0], summary.timeline_probs[0], atol=1e-6)
+
+
+def test_the_datatree_reads_each_draw_at_the_levels_of_a_mass_drawn_for_it(mass_model):
+    """A draw of H with strengths (45, 20) whose motion only levels (45, 20) explain: its mass factors must
+    read levels (2, 0), whatever they are; the per-step log-likelihoods are then the grid's at those levels."""
+    from flatland_ppl.results.datatree import _with_masses
+
+    steps = np.full((3, *SHAPE), -100.0)
+    steps[:, :, 2, :, :, 0] = -1.0
+    cells = tuple(np.full(50, v) for v in (1, 2, 1, 0, 0, 1, 0, 0, 0, 0, 0))  # H: 45 and 20
+    read = _with_masses(steps, cells, mass_model, np.random.default_rng(0))
+    assert (read[1] == 2).all() and (read[4] == 0).all()
+    cells = tuple(np.full(50, v) for v in (1, 1, 1, 0, 1, 1, 0, 0, 0, 0, 0))  # H: 30 and 30, read at 45 and 20
+    read = _with_masses(steps, cells, mass_model, np.random.default_rng(0))
+    assert (read[1] == 2).all() and (read[4] == 0).all()
+    assert np.array_equal(steps[(slice(None), *read)].T, np.full((50, 3), -1.0))
+
+
+def test_sbc_moves_each_agents_strength_to_the_level_its_mass_reads(mass_model):
+    from flatland_ppl.evaluation.calibration import minds_from_hypothesis
+
+    scene = demo().scene
+    names = [scene.entities[a].name for a in scene.agent_indices]
+    hypothesis = {f"goal_{n}": 0 for n in names} | {f"alpha_{n}": 1 for n in names} | {
+        f"strength_{names[0]}": 2, f"strength_{names[1]}": 0}
+    nominal = minds_from_hypothesis(scene, hypothesis, mass_model)
+    assert [m.strength for m in nominal] == [45.0, 20.0]
+    heavy_light = minds_from_hypothesis(scene, hypothesis, mass_model, {names[0]: 2, names[1]: 0})
+    assert [m.strength for m in heavy_light] == [30.0, 30.0]
+    light_heavy = minds_from_hypothesis(scene, hypothesis, mass_model, {names[0]: 0, names[1]: 2})
+    assert [m.strength for m in light_heavy] == [45.0, 20.0]  # clipped to the grid's ends
+
+
+@pytest.mark.parametrize("body,message", [
+    ("STRENGTHS = (20.0, 30.0, 45.0)\nMASS_PRIOR = (0.5, 0.5)", "MASS_PRIOR needs MASS_FACTORS"),
+    ("STRENGTHS = (20.0, 30.0, 40.0)\nMASS_FACTORS = (1.0, 1.5)", "need a geometric STRENGTHS grid"),
+    ("STRENGTHS = (20.0, 30.0, 45.0)\nMASS_FACTORS = (1.0, 1.2)", "must be a power of the STRENGTHS grid's ratio"),
+    ("STRENGTHS = (20.0, 30.0, 45.0)\nMASS_FACTORS = (1.0, -1.5)", "distinct positive factors"),
+    ("STRENGTHS = (20.0, 30.0, 45.0)\nMASS_FACTORS = (1.0, 1.5)\nMASS_PRIOR = (0.6, 0.6)", "summing to 1"),
+    ("STRENGTH_RANGE = (10.0, 50.0)\nMASS_FACTORS = (1.0, 1.5)", "continuous strengths take none"),
+])
+def test_a_bad_mass_declaration_is_one_line_naming_it(tmp_path, body, message):
+    path = tmp_path / "model.py"
+    path.write_text(textwrap.dedent("""
+        import numpyro
+        ALPHAS = (-1.0, 0.0, 1.0)
+        def model(likelihood):
+            pass
+        """) + body + "\n")
+    with pytest.raises(ModelError, match=message) as err:
+        load_model_file(path)
+    assert "\n" not in str(err.value) and str(path) in str(err.value)
+
+
+def test_online_smc_refuses_the_mass_factors(mass_model):
+    import jax
+
+    from flatland_ppl.gspi.online import run_online
+
+    stim = demo()
+    with pytest.raises(SettingsError, match="online SMC does not sum out MASS_FACTORS"):
+        run_online(stim.scene, stim.params, iter(()), mass_model, rng_key=jax.random.PRNGKey(0))
