@@ -350,3 +350,13 @@ def mass_marginal_grid(grid: jnp.ndarray, shifts: Sequence[int], prior: Sequence
     """``mass_marginal`` at every hypothesis of ``grid``: the same shape."""
     axes = [jnp.arange(k).reshape((-1,) + (1,) * (grid.ndim - 1 - a)) for a, k in enumerate(grid.shape)]
     return mass_marginal(grid, axes, shifts, prior)
+
+
+def log_prior_grid(log_joint: np.ndarray, step_ll: np.ndarray, masses: tuple | None = None) -> np.ndarray:
+    """log p(H): the log joint less the log-likelihood, the sum of the per-step ones (T, ...), or with ``masses``
+    = (shifts, prior) their mass mixture (``mass_marginal``)."""
+    total = np.asarray(step_ll).sum(axis=0)
+    if masses:
+        with jax.enable_x64(True):
+            total = np.asarray(mass_marginal_grid(jnp.asarray(total), *masses))
+    return np.asarray(log_joint) - total

@@ -16,6 +16,7 @@ import jax
 import numpy as np
 
 from flatland_ppl.errors import ModelError
+from flatland_ppl.gspi.contraction import log_prior_grid
 from flatland_ppl.gspi.model_file import ModelFile, exit_call, model_line, model_timeout, time_limit
 from flatland_ppl.gspi.prepare import Prepared, prepare
 from flatland_ppl.gspi.tables import Tables, compute_tables, compute_tables_with_predictions
@@ -39,14 +40,9 @@ class ExactRun(NamedTuple):
     def log_prior(self) -> np.ndarray:
         """(G, F, K, G, F, K) log p(H) as the model file declares it (the log joint less the likelihood: with
         ``MASS_FACTORS``, the mass mixture of the steps' summed log-likelihoods)."""
-        total = self.step_log_likelihoods.sum(axis=0)
         mf = self.prepared.model
-        if mf.mass_factors:
-            from flatland_ppl.gspi.contraction import mass_marginal_grid
-
-            with jax.enable_x64(True):
-                total = np.asarray(mass_marginal_grid(jax.numpy.asarray(total), mf.mass_shifts, mf.mass_prior))
-        return self.log_joint - total
+        return log_prior_grid(self.log_joint, self.step_log_likelihoods,
+                              (mf.mass_shifts, mf.mass_prior) if mf.mass_factors else None)
 
 
 def enumerate_checked(prepared: Prepared, likelihood) -> tuple[EnumerationResult, np.ndarray]:

@@ -73,12 +73,9 @@ def summarise_grid(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, al
     (``contraction.mass_marginal``): the likelihood of the steps so far is then the mass mixture of their sum."""
     log_ev = float(np.logaddexp.reduce(joint_grid.ravel()))
     # filtered posterior after each step: prior x the likelihood of the steps so far
-    if masses:
-        from flatland_ppl.gspi.contraction import mass_marginal_grid
+    from flatland_ppl.gspi.contraction import log_prior_grid
 
-        log_prior = joint_grid - np.asarray(mass_marginal_grid(jnp_array(step_ll.sum(axis=0)), *masses))
-    else:
-        log_prior = joint_grid - step_ll.sum(axis=0)
+    log_prior = log_prior_grid(joint_grid, step_ll, masses)
     if joint_grid.ndim > 6 or masses:  # the filtered posterior in JAX, noise axes summed out step by step
         timeline = [label_probs(p, alphas)[0] for p in _filtered_core_posteriors(log_prior, step_ll, masses)]
     else:
@@ -87,14 +84,6 @@ def summarise_grid(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, al
     return summarise_posterior(np.exp(joint_grid - log_ev), log_evidence=log_ev, timeline_probs=np.array(timeline),
                                strengths=strengths, alphas=alphas, agent_names=agent_names, goal_labels=goal_labels,
                                times=times, noise_grids=noise_grids)
-
-
-def jnp_array(x):
-    import jax
-    import jax.numpy as jnp
-
-    with jax.enable_x64(True):
-        return jnp.asarray(x)
 
 
 def _filtered_core_posteriors(log_prior: np.ndarray, step_ll: np.ndarray, masses: tuple | None = None) -> np.ndarray:
