@@ -54,7 +54,7 @@ def summarise(run) -> GSPISummary:
         return summarise_grid(run.log_joint, run.step_log_likelihoods, strengths=p.model.strengths,
                               alphas=p.model.alphas, agent_names=p.agent_names, goal_labels=p.goal_labels,
                               times=run.times, noise_grids=p.noise_grids,
-                              masses=(p.model.mass_shifts, p.model.mass_prior) if p.model.mass_factors else None)
+                              masses=_masses(p.model))
     if isinstance(run, OnlineRun):
         p = run.prepared
         posts = np.asarray(run.smc.posteriors)
@@ -64,6 +64,11 @@ def summarise(run) -> GSPISummary:
                                    goal_labels=p.goal_labels, times=run.times, noise_grids=p.noise_grids)
     raise TypeError(f"summarise: expected an ExactRun or an OnlineRun, got {type(run).__name__} (continuous "
                     "strengths: flatland_ppl.results.particles.summarise_particles)")
+
+
+def _masses(model) -> tuple | None:
+    """(shifts, prior) of a model file's ``MASS_FACTORS``, or None (also for a stand-in without them)."""
+    return (model.mass_shifts, model.mass_prior) if getattr(model, "mass_factors", ()) else None
 
 
 def summarise_grid(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, alphas, agent_names, goal_labels,

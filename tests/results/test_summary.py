@@ -215,7 +215,7 @@ def test_summarise_reads_an_exact_run_and_an_online_run_alike():
     from flatland_ppl.results.summary import summarise
 
     joint, step_ll = two_step_grid()
-    prepared = SimpleNamespace(model=SimpleNamespace(strengths=STRENGTHS, alphas=ALPHAS, mass_factors=()),
+    prepared = SimpleNamespace(model=SimpleNamespace(strengths=STRENGTHS, alphas=ALPHAS),
                                agent_names=("orange", "purple"), goal_labels=LABELS, noise_grids={})
     times = np.array([0.1, 0.2])
     exact = summarise(ExactRun(prepared, None, joint, step_ll, times, None))
