@@ -194,6 +194,26 @@ def state_distance(a, b, velocity_weight: float) -> float:
     return float(math.sqrt(dp.dot(dp)) + velocity_weight * math.sqrt(dv.dot(dv)) + np.sum(a.attached != b.attached))
 
 
+def _sequential_norms(x: np.ndarray) -> np.ndarray:
+    """The Euclidean norm of each row of ``x`` (k, d), its squares summed left to right: for d <= 14 that is
+    bit for bit ``sqrt(row.dot(row))`` as numpy's BLAS computes it one row at a time (above, BLAS sums in SIMD
+    blocks and the two differ in the last bits)."""
+    total = x[:, 0] * x[:, 0]
+    for j in range(1, x.shape[1]):
+        total = total + x[:, j] * x[:, j]
+    return np.sqrt(total)
+
+
+def state_distances(predicted, observed, velocity_weight: float) -> np.ndarray:
+    """``state_distance`` of each of k predicted states (a ``WorldState`` of stacked arrays) from one observed
+    state, in one pass: (k,)."""
+    k = len(predicted.positions)
+    dp = (predicted.positions - observed.positions).reshape(k, -1)
+    dv = (predicted.velocities - observed.velocities).reshape(k, -1)
+    differ = np.sum(predicted.attached != observed.attached, axis=1)
+    return _sequential_norms(dp) + velocity_weight * _sequential_norms(dv) + differ
+
+
 def _step_tables(args):
     """All tables of one decision step t (run in a worker process); ``args = (stimulus, t, settings[, needed])``
     with ``needed`` a :class:`Needed` (default: everything). Every entry is computed from its own seed, so an
@@ -226,24 +246,20 @@ def _step_tables(args):
     strengths = settings.strengths
     predicted = sim.predict(s_t, [(ai, aj) for _, _, ai, aj in combos],
                             [(strengths[x], strengths[y]) for x, y, _, _ in combos]) if combos else None
-    row = {c: k for k, c in enumerate(combos)}
-    for x, fi in enumerate(settings.strengths):
-        for y, fj in enumerate(settings.strengths):
-            if not needed.pairs[x, y]:
-                continue
-            cache = {}
-            for ai in reps[0][0]:
-                for aj in reps[1][0]:
-                    k = row[x, y, ai, aj]
-                    snap = WorldState(*(field[k] for field in predicted))
-                    cache[ai, aj] = state_distance(snap, s_next, settings.velocity_weight), snap
-            for a in range(N_ACTIONS):
-                for b in range(N_ACTIONS):
-                    d, snap = cache[reps[0][1][a], reps[1][1][b]]
-                    dist[a, b, x, y] = d
-                    if keep:
-                        pred[0][a, b, x, y], pred[1][a, b, x, y], pred[2][a, b, x, y] = (
-                            snap.positions, snap.velocities, snap.attached)
+    if combos:
+        # every action pair reads the prediction of its distinct representatives: one index per table entry
+        row = {c: k for k, c in enumerate(combos)}
+        distances = state_distances(predicted, s_next, settings.velocity_weight)
+        for x in range(F):
+            for y in range(F):
+                if not needed.pairs[x, y]:
+                    continue
+                index = np.array([[row[x, y, reps[0][1][a], reps[1][1][b]] for b in range(N_ACTIONS)]
+                                  for a in range(N_ACTIONS)])
+                dist[:, :, x, y] = distances[index]
+                if keep:
+                    pred[0][:, :, x, y], pred[1][:, :, x, y], pred[2][:, :, x, y] = (
+                        predicted.positions[index], predicted.velocities[index], predicted.attached[index])
     physics_seconds = time.perf_counter() - started
     # the planner: every objective of every agent at every strength
     config = settings.planner()

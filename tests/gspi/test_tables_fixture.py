@@ -53,3 +53,30 @@ def test_the_generator_reproduces_the_fixture_stimulus(recorded):
     for a, b in zip(again.frames, stim.frames):
         assert a.dtype == b.dtype and np.array_equal(a, b)
     assert np.array_equal(again.actions, stim.actions) and again.ground_truth == stim.ground_truth
+
+
+@pytest.mark.parametrize("entities,agents", [(2, 2), (3, 2), (6, 2), (7, 2), (9, 2)])
+def test_the_distances_of_many_states_are_those_of_one_state_at_a_time(entities, agents):
+    """``state_distances`` (one pass over every prediction of a step) against ``state_distance`` (the one-state
+    reference): bit for bit up to 7 entities (14 coordinates, where numpy's dot sums in order), within 2 ulps
+    beyond."""
+    from flatland_ppl.gspi.tables import state_distance, state_distances
+    from flatland_ppl.physics import WorldState
+
+    rng = np.random.default_rng(entities)
+    k = 500
+
+    def states(n):
+        scale = rng.choice([1e-3, 1.0, 10.0], size=(n, 1, 1))
+        return WorldState(rng.normal(size=(n, entities, 2)) * scale, rng.normal(size=(n, entities, 2)) * scale,
+                          rng.normal(size=(n, entities)), rng.normal(size=(n, entities)),
+                          rng.integers(-1, entities, size=(n, agents)))
+
+    predicted, observed = states(k), WorldState(*(field[0] for field in states(1)))
+    got = state_distances(predicted, observed, 0.1)
+    one = np.array([state_distance(WorldState(*(field[i] for field in predicted)), observed, 0.1) for i in range(k)])
+    assert got.shape == (k,) and (got != np.round(got)).any()  # real distances, not attachment counts alone
+    if entities <= 7:
+        assert np.array_equal(got, one)
+    else:
+        np.testing.assert_allclose(got, one, rtol=4.5e-16, atol=0)
