@@ -267,6 +267,7 @@ class GSPILikelihood:
         self.velocity_weight = velocity_weight
         self._grid = None
         self._steps = None
+        self._mass_grid = None
         self._host_tables: Tables | None = None
         self._host_predictions = None
 
@@ -313,7 +314,7 @@ class GSPILikelihood:
         """Drop the tables and the contracted grids. JAX's compilation caches keep the callback that fetches the
         tables, and with it this object, after the run: without this, every run's grids (hundreds of MB with
         noise sites) would stay in memory for the life of the process."""
-        self._grid = self._steps = self._host_tables = self._host_predictions = None
+        self._grid = self._steps = self._mass_grid = self._host_tables = self._host_predictions = None
         self._tables_fn = None
 
     def __call__(self, goals, strengths, alphas, **noise) -> jnp.ndarray:
@@ -324,10 +325,17 @@ class GSPILikelihood:
                                 f"{sorted(self.noise_grids) or 'none'}; the model passed {sorted(noise) or 'none'}")
         values = (goals[0], strengths[0], alphas[0], goals[1], strengths[1], alphas[1],
                   *(noise[n] for n in self.noise_grids))
-        if self.mass_shifts:
-            return mass_marginal(self.grid(), values, self.mass_shifts, self.mass_prior)
         idx = jnp.broadcast_arrays(*(jnp.asarray(v, dtype=jnp.int32) for v in values))
-        return self.grid()[tuple(idx)]
+        return self.marginal_grid()[tuple(idx)]
+
+    def marginal_grid(self) -> jnp.ndarray:
+        """``grid`` with each agent's mass summed out when the model file declares mass factors
+        (``mass_marginal_grid``, computed once), else ``grid``."""
+        if not self.mass_shifts:
+            return self.grid()
+        if self._mass_grid is None:
+            self._mass_grid = mass_marginal_grid(self.grid(), self.mass_shifts, self.mass_prior)
+        return self._mass_grid
 
 
 def mass_marginal(grid: jnp.ndarray, values: Sequence, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
@@ -346,10 +354,35 @@ def mass_marginal(grid: jnp.ndarray, values: Sequence, shifts: Sequence[int], pr
     return logsumexp(grid[tuple(idx)] + log_prior, axis=(0, 1))
 
 
+def _mass_shifted(grid: jnp.ndarray, shifts: Sequence[int]):
+    """(k_i, k_j, grid read at each agent's strength level moved by shifts[k_i], shifts[k_j], clipped) for every
+    pair of mass factors: the two strength axes re-indexed by a small vector (``jnp.take``), not a gather through
+    full-size index arrays."""
+    top = grid.shape[1] - 1
+    levels = jnp.arange(top + 1)
+    for k_i, s_i in enumerate(shifts):
+        moved_i = jnp.take(grid, jnp.clip(levels + s_i, 0, top), axis=1)
+        for k_j, s_j in enumerate(shifts):
+            yield k_i, k_j, jnp.take(moved_i, jnp.clip(levels + s_j, 0, top), axis=4)
+
+
 def mass_marginal_grid(grid: jnp.ndarray, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
     """``mass_marginal`` at every hypothesis of ``grid``: the same shape."""
-    axes = [jnp.arange(k).reshape((-1,) + (1,) * (grid.ndim - 1 - a)) for a, k in enumerate(grid.shape)]
-    return mass_marginal(grid, axes, shifts, prior)
+    from jax.scipy.special import logsumexp
+
+    log_p = jnp.log(jnp.asarray(prior, dtype=grid.dtype))
+    terms = [moved + (log_p[k_i] + log_p[k_j]) for k_i, k_j, moved in _mass_shifted(grid, shifts)]
+    return logsumexp(jnp.stack(terms), axis=0)
+
+
+def mass_mixture(weights: jnp.ndarray, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
+    """``mass_marginal_grid`` in linear space: sum_m p(m_i) p(m_j) weights[.., f_i + s(m_i), .., f_j + s(m_j), ..]
+    for non-negative ``weights`` (likelihoods scaled by one constant): no exponential per mass pair."""
+    p = jnp.asarray(prior, dtype=weights.dtype)
+    out = jnp.zeros_like(weights)
+    for k_i, k_j, moved in _mass_shifted(weights, shifts):
+        out = out + (p[k_i] * p[k_j]) * moved
+    return out
 
 
 def log_prior_grid(log_joint: np.ndarray, step_ll: np.ndarray, masses: tuple | None = None) -> np.ndarray:

@@ -99,27 +99,56 @@ def _filtered_core_posteriors(log_prior: np.ndarray, step_ll: np.ndarray, masses
     import jax.numpy as jnp
     from jax.scipy.special import logsumexp
 
-    from flatland_ppl.gspi.contraction import mass_marginal_grid
+    from flatland_ppl.gspi.contraction import mass_marginal_grid, mass_mixture
 
+    noise_axes = tuple(range(6, log_prior.ndim))
+    separate = _separate_noise_prior(log_prior) if masses else None
     with jax.enable_x64(True):
         @jax.jit
         def core(prior, steps):
             def step(cumulative, ll):  # cumulative: log prior + the steps so far
                 cumulative = cumulative + ll
                 p = jnp.exp(cumulative - logsumexp(cumulative))
-                return cumulative, p.sum(axis=tuple(range(6, p.ndim)))
+                return cumulative, p.sum(axis=noise_axes)
+
+            def in_logs(cumulative):  # the mass mixture in log space, on the whole grid
+                joint = prior + mass_marginal_grid(cumulative, *masses)
+                return jnp.exp(joint - logsumexp(joint)).sum(axis=noise_axes)
 
             def mass_step(cumulative, ll):  # cumulative: the steps so far, at the tables' strength levels
-                cumulative = cumulative + ll
-                joint = prior + mass_marginal_grid(cumulative, *masses)
-                p = jnp.exp(joint - logsumexp(joint))
-                return cumulative, p.sum(axis=tuple(range(6, p.ndim)))
+                cumulative = cumulative + ll  # the mass mixture in linear space, scaled by the largest terms
+                weights = jnp.exp(cumulative - cumulative.max())
+                if separate is None:
+                    p = (jnp.exp(prior - prior.max()) * mass_mixture(weights, *masses)).sum(axis=noise_axes)
+                else:  # p(H, noise) = p(H) p(noise): the noise summed out first, the masses mixed on the core grid
+                    core_prior, noise_prior = separate
+                    summed = jnp.tensordot(weights, jnp.exp(noise_prior - noise_prior.max()), axes=len(noise_axes))
+                    p = jnp.exp(core_prior - core_prior.max()) * mass_mixture(summed, *masses)
+                total = p.sum()  # 0 only when every allowed hypothesis is far below the largest term: then in logs
+                return cumulative, jax.lax.cond(total > 1e-250, lambda: p / total, lambda: in_logs(cumulative))
 
             if masses:
                 return jax.lax.scan(mass_step, jnp.zeros_like(prior), steps)[1]
             return jax.lax.scan(step, prior, steps)[1]
 
         return np.asarray(core(jnp.asarray(log_prior), jnp.asarray(step_ll)))
+
+
+def _separate_noise_prior(log_prior: np.ndarray) -> tuple | None:
+    """(log p(H), log p(noise)) when the log prior over (H, noise levels) is their sum up to a constant, else None."""
+    noise_axes = tuple(range(6, log_prior.ndim))
+    if not noise_axes:
+        return None
+    with np.errstate(divide="ignore", invalid="ignore"):
+        core = np.logaddexp.reduce(log_prior, axis=noise_axes)
+        noise = np.logaddexp.reduce(log_prior, axis=tuple(range(6)))
+        total = np.logaddexp.reduce(core.ravel())
+        rebuilt = core.reshape(core.shape + (1,) * len(noise_axes)) + noise - total
+    finite = np.isfinite(log_prior)
+    if not (np.array_equal(finite, np.isfinite(rebuilt)) and np.allclose(rebuilt[finite], log_prior[finite],
+                                                                         rtol=0.0, atol=1e-9)):
+        return None
+    return core, noise
 
 
 def summarise_posterior(post: np.ndarray, *, log_evidence: float, timeline_probs: np.ndarray, strengths, alphas,

@@ -178,3 +178,51 @@ def test_online_smc_refuses_the_mass_factors(mass_model):
     stim = demo()
     with pytest.raises(SettingsError, match="online SMC does not sum out MASS_FACTORS"):
         run_online(stim.scene, stim.params, iter(()), mass_model, rng_key=jax.random.PRNGKey(0))
+
+
+def log_mixture_by_hand(grid):
+    """log of ``mixture_by_hand``, each term in logs (for likelihoods far beyond exp's range)."""
+    out = np.empty(grid.shape)
+    for index in itertools.product(*(range(n) for n in grid.shape)):
+        g0, f0, a0, g1, f1, a1, *noise = index
+        out[index] = np.logaddexp.reduce([np.log(MASS_PRIOR[m0] * MASS_PRIOR[m1])
+                                          + grid[(g0, min(max(f0 + SHIFT[m0], 0), 2), a0,
+                                                  g1, min(max(f1 + SHIFT[m1], 0), 2), a1, *noise)]
+                                          for m0 in range(3) for m1 in range(3)])
+    return out
+
+
+@pytest.mark.parametrize("case", ["independent noise prior", "noise prior depending on strength",
+                                  "the likeliest hypotheses ruled out"])
+def test_the_timeline_sums_the_noise_levels_and_masses_out_at_every_step(mass_model, case):
+    """With noise axes: p(H | x_1..t) = sum_noise p(H, noise) sum_m p(m) prod_{s <= t} L_s, by hand, for a prior
+    that is a product over H and the noise levels (summed out before the masses are mixed), one that is not, and
+    likelihoods whose largest terms the prior rules out by more than exp's range (the mixture then in logs)."""
+    rng = np.random.default_rng(11)
+    shape = (2, 3, 3, 2, 3, 3, 2, 2)
+    steps = rng.normal(0.0, 2.0, size=(3, *shape))
+    p_h = prior(shape[:6] + (1,) * 5).reshape(shape[:6] + (1, 1)) * np.full(shape, 0.25)
+    if case == "noise prior depending on strength":
+        p_h = p_h * np.array([[1.0, 3.0], [2.0, 1.0], [1.0, 1.0]])[None, :, None, None, None, None, :, None]
+        p_h = p_h / p_h.sum()
+    if case == "the likeliest hypotheses ruled out":
+        steps[:, :, :, 2, :, :, 2] += 1000.0  # both agents help: the prior's at most one social agent rules it out
+    with np.errstate(divide="ignore"):
+        log_p = np.log(p_h)
+    by_hand = []
+    for t in range(1, 4):
+        joint = log_p + log_mixture_by_hand(steps[:t].sum(axis=0))
+        by_hand.append(np.exp(joint - np.logaddexp.reduce(joint.ravel())).sum(axis=(6, 7)))
+    log_joint = log_p + log_mixture_by_hand(steps.sum(axis=0))
+    from flatland_ppl.results.summary import _filtered_core_posteriors, _separate_noise_prior
+
+    assert (_separate_noise_prior(log_p) is None) == (case == "noise prior depending on strength")
+    masses = (mass_model.mass_shifts, mass_model.mass_prior)
+    np.testing.assert_allclose(_filtered_core_posteriors(log_p, steps, masses), by_hand, rtol=1e-9, atol=1e-12)
+    summary = summarise_grid(log_joint, steps, strengths=mass_model.strengths, alphas=mass_model.alphas,
+                             agent_names=("a", "b"), goal_labels=[["g0", "g1"]] * 2, times=np.arange(1.0, 4.0),
+                             noise_grids={"beta": (10.0, 20.0), "lapse": (0.05, 0.2)}, masses=masses)
+    from flatland_ppl.results.summary import label_probs
+
+    np.testing.assert_allclose(summary.timeline_probs, [label_probs(p, mass_model.alphas)[0] for p in by_hand],
+                               rtol=1e-9, atol=1e-12)
