@@ -26,6 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from model_specs import model_files
 from results_io import PACKAGE, save_result
 
 HERE = Path(__file__).parent
@@ -74,19 +75,6 @@ def parts(models: dict, workers: int) -> dict:
     return out
 
 
-def candidate_models(specs: list[str] | None, parser: argparse.ArgumentParser) -> dict[str, Path]:
-    """The paper's and the default model files and each ``--model NAME=PATH`` (a bad one: exit status 2)."""
-    models = dict(MODELS)
-    for spec in specs or []:
-        name, _, path = spec.partition("=")
-        if not name or not path or name in models:
-            parser.error(f"--model takes NAME=PATH with a new NAME, got {spec!r}")
-        if not (ROOT / path).is_file():
-            parser.error(f"--model {spec}: no such model file")
-        models[name] = (ROOT / path).resolve()
-    return models
-
-
 def main(args, models: dict[str, Path]):
     runs = {name: whole_runs(model, args.repeat, args.workers) for name, model in models.items()}
     medians = {name: statistics.median(v) for name, v in runs.items()}
@@ -109,4 +97,4 @@ if __name__ == "__main__":
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--model", action="append", help="a candidate model file to time beside them, NAME=PATH")
     args = parser.parse_args()
-    main(args, candidate_models(args.model, parser))
+    main(args, model_files(args.model, MODELS, parser))

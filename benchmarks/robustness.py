@@ -36,6 +36,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from model_specs import model_files
 from results_io import EVALUATION, current_work, save_result
 
 from flatland_ppl.agents.generator import GeneratorConfig, generate
@@ -166,13 +167,9 @@ def plot(result: dict, path: Path) -> Path:
     return path
 
 
-def main(args):
+def main(args, models: dict[str, Path]):
     work = current_work(Path(args.results_dir) / f"seed_{args.seed}",
                         also=("benchmarks/robustness.py", "benchmarks/models/**"))
-    models = dict(MODELS)
-    for spec in args.model or []:
-        name, _, path = spec.partition("=")
-        models[name] = Path(path)
     for name, path in models.items():
         load_model_file(path)  # fail early on a broken model file
     result = {"conditions": {}, "models": {k: str(Path(v).resolve().relative_to(ROOT)) if Path(v).resolve().is_relative_to(ROOT)
@@ -232,4 +229,5 @@ if __name__ == "__main__":
     parser.add_argument("--model", action="append", help="another model file to judge with, NAME=PATH")
     parser.add_argument("--no-report", dest="report", action="store_false",
                         help="do not write benchmarks/results/robustness.json and the figure (tuning runs)")
-    main(parser.parse_args())
+    args = parser.parse_args()
+    main(args, model_files(args.model, MODELS, parser))
