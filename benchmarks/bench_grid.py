@@ -2,7 +2,8 @@
 demo stimulus with the paper's model file (8,100 hypotheses) and with the default one (the same grid times
 the observer's latent noise levels), as a user runs it.
 
-Each model file is run ``--repeat`` times as ``flatland infer docs/demo/stimulus.npz --model M --quiet``, each
+Each model file is run ``--repeat`` times as ``flatland infer docs/demo/stimulus.npz --model M --quiet``, in
+rounds that run every model file once in turn (the ratio is the median over rounds of a round's ratio), each
 time into a fresh folder (so the likelihood tables are computed afresh: the same work for both model files),
 and timed as a whole process; then, in this process and on tables computed once, the part that differs is
 timed on its own: enumeration with the model file (the contraction over every noise level included) and the
@@ -10,7 +11,7 @@ summary (the filtered posterior after every step). Target: the default costs at 
 ``--model NAME=PATH`` adds a candidate model file (for example ``benchmarks/models/gspi_robust_mass.py``),
 timed the same way and reported with its own ratio to the paper's.
 
-Usage:  .venv/bin/python benchmarks/bench_grid.py --workers 2 --repeat 3
+Usage:  .venv/bin/python benchmarks/bench_grid.py --workers 2 --repeat 5
 """
 
 from __future__ import annotations
@@ -36,15 +37,22 @@ MODELS = {"paper": ROOT / "models" / "gspi.py", "default": ROOT / "models" / "gs
 FLATLAND = Path(sys.executable).with_name("flatland")
 
 
-def whole_runs(model: Path, repeat: int, workers: int) -> list[float]:
-    out = []
+def whole_run(model: Path, workers: int) -> float:
+    with tempfile.TemporaryDirectory() as folder:
+        started = time.perf_counter()
+        subprocess.run([str(FLATLAND), "infer", str(STIMULUS), "--model", str(model), "--out", folder,
+                        "--workers", str(workers), "--quiet"], check=True)
+        return time.perf_counter() - started
+
+
+def whole_runs(models: dict[str, Path], repeat: int, workers: int) -> dict[str, list[float]]:
+    """``repeat`` rounds, each running every model file once in turn: a slow spell of the machine falls on one
+    round of all of them, not on one model file's runs."""
+    runs = {name: [] for name in models}
     for _ in range(repeat):
-        with tempfile.TemporaryDirectory() as folder:
-            started = time.perf_counter()
-            subprocess.run([str(FLATLAND), "infer", str(STIMULUS), "--model", str(model), "--out", folder,
-                            "--workers", str(workers), "--quiet"], check=True)
-            out.append(time.perf_counter() - started)
-    return out
+        for name, model in models.items():
+            runs[name].append(whole_run(model, workers))
+    return runs
 
 
 def parts(models: dict, workers: int) -> dict:
@@ -76,12 +84,14 @@ def parts(models: dict, workers: int) -> dict:
 
 
 def main(args, models: dict[str, Path]):
-    runs = {name: whole_runs(model, args.repeat, args.workers) for name, model in models.items()}
+    runs = whole_runs(models, args.repeat, args.workers)
     medians = {name: statistics.median(v) for name, v in runs.items()}
+    paired = {name: [a / b for a, b in zip(v, runs["paper"])] for name, v in runs.items() if name != "paper"}
+    ratios = {name: statistics.median(v) for name, v in paired.items()}  # the median over rounds of a round's ratio
     result = {
         "stimulus": str(STIMULUS.relative_to(ROOT)), "models": {k: str(v.relative_to(ROOT)) for k, v in models.items()},
-        "whole_run_seconds": runs, "median_seconds": medians, "ratio": medians["default"] / medians["paper"],
-        "candidate_ratios": {k: medians[k] / medians["paper"] for k in models if k not in MODELS},
+        "whole_run_seconds": runs, "median_seconds": medians, "paired_ratios": paired, "ratio": ratios["default"],
+        "candidate_ratios": {k: ratios[k] for k in models if k not in MODELS},
         "target_ratio": 1.2, "parts": parts(models, args.workers), "workers": args.workers, "repeat": args.repeat,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "command": f"benchmarks/bench_grid.py --workers {args.workers} --repeat {args.repeat}"

@@ -324,7 +324,9 @@ def section_grid_speed(r):
     rows = ["## The cost of the enlarged grid (issue #12)", "",
             f"`{r['command']}` on {r['machine']}: `flatland infer {r['stimulus']} --model M --quiet` as a whole "
             f"process, {r['repeat']} runs each from scratch (the likelihood tables computed afresh: the same work for "
-            "both), then the parts that differ on tables computed once.", "",
+            "both)" + (", in rounds that run every model file once in turn; a ratio is the median over rounds of a "
+                       "round's ratio" if "paired_ratios" in r else "")
+            + ", then the parts that differ on tables computed once.", "",
             "| model file | hypotheses | whole run (median s) | enumeration (s) | summary (s) |", "|---|---|---|---|---|"]
     for name, path in r["models"].items():
         p = r["parts"][name]

@@ -38,7 +38,7 @@ BENCHMARKS = {  # results file -> the command (a script in benchmarks/ and its a
     "robustness": ["robustness.py", "--n", "30", "--seed", "2027", "--model",
                    "mixture=benchmarks/models/gspi_robust_mixture.py", "--model",
                    "mass=benchmarks/models/gspi_robust_mass.py"],
-    "grid_speed": ["bench_grid.py", "--repeat", "3", "--model", "mass=benchmarks/models/gspi_robust_mass.py"],
+    "grid_speed": ["bench_grid.py", "--repeat", "5", "--model", "mass=benchmarks/models/gspi_robust_mass.py"],
     "calibration_robust": ["calibration.py", "--n", "100", "--model", "models/gspi_robust.py", "--issue", "issue #12",
                            "--results-dir", "benchmarks/work/calibration_robust", "--figure",
                            "docs/results/calibration_robust_ecdf_pit.png"],
