@@ -385,6 +385,38 @@ def mass_mixture(weights: jnp.ndarray, shifts: Sequence[int], prior: Sequence[fl
     return out
 
 
+def with_mass_axes(grid: jnp.ndarray, shifts: Sequence[int]) -> jnp.ndarray:
+    """``grid`` (G, F, K, G, F, K, *levels) with two trailing axes (m_i, m_j): entry [..., k_i, k_j] is the grid read
+    at each agent's strength level moved by its mass factor's shift (clipped): the hypotheses (H, m) of a filter
+    that keeps each agent's mass as part of its particles (``gspi.online``)."""
+    n = len(shifts)
+    stacked = jnp.stack([moved for _, _, moved in _mass_shifted(grid, shifts)], axis=-1)
+    return stacked.reshape(stacked.shape[:-1] + (n, n))
+
+
+def with_mass_prior(log_prior: np.ndarray, prior: Sequence[float]) -> np.ndarray:
+    """log p(H) + log p(m_i) + log p(m_j), the mass axes trailing (the prior of ``with_mass_axes``'s grid)."""
+    with np.errstate(divide="ignore"):  # a mass factor of prior 0: log 0
+        log_p = np.log(np.asarray(prior, dtype=float))
+    return np.asarray(log_prior)[..., None, None] + log_p[:, None] + log_p[None, :]
+
+
+def mass_read_cells(alive: np.ndarray, shifts: Sequence[int]) -> np.ndarray:
+    """The cells (G, F, K, G, F, K) of the tables that the hypotheses (H, *levels, m_i, m_j) in ``alive`` read:
+    H at each agent's strength level moved by its mass's shift (clipped)."""
+    alive = np.asarray(alive, dtype=bool)
+    core = alive.any(axis=tuple(range(6, alive.ndim - 2))) if alive.ndim > 8 else alive
+    top = core.shape[1] - 1
+    out = np.zeros(core.shape[:6], dtype=bool)
+    for k_i, s_i in enumerate(shifts):
+        for k_j, s_j in enumerate(shifts):
+            live = core[..., k_i, k_j]
+            for f_i in range(top + 1):
+                for f_j in range(top + 1):
+                    out[:, min(max(f_i + s_i, 0), top), :, :, min(max(f_j + s_j, 0), top)] |= live[:, f_i, :, :, f_j]
+    return out
+
+
 def log_prior_grid(log_joint: np.ndarray, step_ll: np.ndarray, masses: tuple | None = None) -> np.ndarray:
     """log p(H): the log joint less the log-likelihood, the sum of the per-step ones (T, ...), or with ``masses``
     = (shifts, prior) their mass mixture (``mass_marginal``)."""

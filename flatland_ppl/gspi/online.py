@@ -37,7 +37,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from flatland_ppl.errors import SettingsError
-from flatland_ppl.gspi.contraction import noisy_step_log_likelihoods
+from flatland_ppl.gspi.contraction import (
+    mass_marginal_grid,
+    mass_read_cells,
+    noisy_step_log_likelihoods,
+    with_mass_axes,
+    with_mass_prior,
+)
 from flatland_ppl.gspi.labels import label_probs
 from flatland_ppl.gspi.model_file import ModelFile
 from flatland_ppl.gspi.prepare import Prepared, prepare
@@ -110,6 +116,17 @@ def transitions(frames: Iterable[WorldState], scene: SceneSpec, params: PhysicsP
 AGENT_BLOCKS = ((0, 1, 2), (3, 4, 5))
 SOCIAL_BLOCK = (0, 2, 3, 5)
 GIBBS_BLOCKS = AGENT_BLOCKS + (SOCIAL_BLOCK,)
+
+
+def gibbs_blocks(n_noise: int, masses: bool) -> tuple[tuple[int, ...], ...]:
+    """GIBBS_BLOCKS, then the noise levels jointly (axes 6 .. 5 + n_noise); with mass factors (the two axes after
+    them) each agent's mass joins its own block (a strength and a mass the motion confounds move together), and
+    a last block draws both masses."""
+    noise = (tuple(range(6, 6 + n_noise)),) if n_noise else ()
+    if not masses:
+        return GIBBS_BLOCKS + noise
+    m_i, m_j = 6 + n_noise, 7 + n_noise
+    return (AGENT_BLOCKS[0] + (m_i,), AGENT_BLOCKS[1] + (m_j,), SOCIAL_BLOCK) + noise + ((m_i, m_j),)
 
 
 DEAD_PENALTY = 1000.0  # nats below the step's best log L_t given to a pruned hypothesis
@@ -204,11 +221,11 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
     if mf.continuous:
         raise SettingsError(f"{mf.path}: online SMC reads grid model files (STRENGTHS); continuous strengths "
                             "are sampled by flatland_ppl.gspi.continuous")
-    if mf.mass_factors:
-        raise SettingsError(f"{mf.path}: online SMC does not sum out MASS_FACTORS (its steps' weights would need "
-                            "each particle's mass); use exact enumeration (--method enum)")
     agents = scene.agent_indices
-    log_prior = prior_grid(prepared)
+    core_log_prior = prior_grid(prepared)
+    shifts = mf.mass_shifts if mf.mass_factors else ()
+    # with MASS_FACTORS each particle also holds both agents' mass factors (two trailing axes: with_mass_axes)
+    log_prior = with_mass_prior(core_log_prior, mf.mass_prior) if shifts else core_log_prior
     alphas = mf.alphas
     types = prepared.goal_types
     objective_index = objective_indices(scene, objective_lists(scene, types), types)
@@ -220,18 +237,21 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
 
     noise_grids, state_dims = prepared.noise_grids, prepared.state_dims
     velocity_weight = table_settings.velocity_weight
-    blocks = GIBBS_BLOCKS + ((tuple(range(6, 6 + len(noise_grids))),) if noise_grids else ())
+    blocks = gibbs_blocks(len(noise_grids), bool(shifts))
 
     def needed(alive):
-        core = alive.any(axis=tuple(range(6, alive.ndim))) if alive.ndim > 6 else alive
+        if shifts:
+            core = mass_read_cells(alive, shifts)
+        else:
+            core = alive.any(axis=tuple(range(6, alive.ndim))) if alive.ndim > 6 else alive
         return needed_entries(core, *objective_index, alphas, observer.own_weight_when_social, n_objectives)
 
     with jax.enable_x64(True):
         @jax.jit
         def contract(tables, alive):
             step = noisy_step_log_likelihoods(tables, alphas, observer, noise_grids, state_dims=state_dims,
-                                              velocity_weight=velocity_weight)
-            return masked_step_log_likelihood(step[0], alive)
+                                              velocity_weight=velocity_weight)[0]
+            return masked_step_log_likelihood(with_mass_axes(step, shifts) if shifts else step, alive)
 
         workers = max(1, execution.workers or os.cpu_count() or 1)
         lookahead = max(1, settings.lookahead or 2 * workers)
@@ -296,6 +316,8 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                     latest["needed"] = needed(alive)
                 slots.release()
                 post = smc.particle_posterior(state)
+                if shifts:  # the masses summed out: the posterior over H
+                    post = post.sum(axis=(-2, -1))
                 for name, value in (("posteriors", post), ("log_evidence", state.log_evidence), ("ess", info.ess),
                                     ("resampled", info.resampled), ("move_rate", info.move_rate)):
                     out[name].append(value)
@@ -318,7 +340,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                                                                 for f in Frames._fields)),
                     actions=np.zeros((len(received) // params.frames_per_decision, len(agents)), dtype=np.int64),
                     ground_truth=ground_truth, metadata={"name": "online", "created_by": "flatland infer --method smc"})
-    result = OnlineRun(prepared, run, tables, stim, log_prior, (tables.steps + 1) * params.decision_seconds,
+    result = OnlineRun(prepared, run, tables, stim, core_log_prior, (tables.steps + 1) * params.decision_seconds,
                        np.array(step_seconds), np.array(filter_seconds), time.perf_counter() - started,
                        tuple(r[7] for r in results), np.array(alive_fraction), started - warming, settings,
                        stack_predictions(results))
@@ -381,8 +403,18 @@ def offline_exact(result: OnlineRun, execution: Execution = Execution(progress=F
         step_ll = np.asarray(noisy_step_log_likelihoods(
             {k: jnp.asarray(v) for k, v in arrays.items()}, prepared.model.alphas, prepared.observer,
             prepared.noise_grids, state_dims=prepared.state_dims, velocity_weight=prepared.tables.velocity_weight))
-    running = np.logaddexp.reduce((log_prior[None] + np.cumsum(step_ll, axis=0)).reshape(len(step_ll), -1), axis=1)
-    joint = log_prior + step_ll.sum(axis=0)
+    masses = (prepared.model.mass_shifts, prepared.model.mass_prior) if prepared.model.mass_factors else None
+    if masses:  # log p(x_1..t) = log sum_H p(H) sum_m p(m) L_1..t(H at m's levels)
+        with jax.enable_x64(True):
+            mixed = jax.jit(lambda c: mass_marginal_grid(c, *masses))
+            cumulative = np.cumsum(step_ll, axis=0)
+            running = np.array([np.logaddexp.reduce((log_prior + np.asarray(mixed(jnp.asarray(c)))).ravel())
+                                for c in cumulative])
+            joint = log_prior + np.asarray(mixed(jnp.asarray(cumulative[-1])))
+    else:
+        running = np.logaddexp.reduce((log_prior[None] + np.cumsum(step_ll, axis=0)).reshape(len(step_ll), -1),
+                                      axis=1)
+        joint = log_prior + step_ll.sum(axis=0)
     log_ev = float(np.logaddexp.reduce(joint.ravel()))
     enumeration = EnumerationResult(tuple(prepared.site_names), tuple(np.arange(k) for k in joint.shape), joint,
                                     log_ev, np.exp(joint - log_ev))

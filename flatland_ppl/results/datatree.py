@@ -275,6 +275,16 @@ def from_exact(run: ExactRun, summary, *, draws: int, seed: int, stimulus: Stimu
                      groups={"probabilities": probabilities}, relative_to=relative_to)
 
 
+def _mass_read(cells: tuple, shifts, n_levels: int) -> tuple:
+    """The grid cells that particles (H, *levels, m_i, m_j) read: H at each agent's strength level moved by its mass
+    factor's shift (``contraction.with_mass_axes``), the mass cells dropped."""
+    shifts = np.asarray(shifts)
+    out = list(cells[:-2])
+    out[1] = np.clip(np.asarray(cells[1]) + shifts[np.asarray(cells[-2])], 0, n_levels - 1)
+    out[4] = np.clip(np.asarray(cells[4]) + shifts[np.asarray(cells[-1])], 0, n_levels - 1)
+    return tuple(out)
+
+
 def from_online(run: OnlineRun, summary, offline: ExactRun | None = None, exact_log_evidence=None, *,
                 seed: int = 0, prior_draws: int = PRIOR_DRAWS, relative_to=None, offline_summary=None):
     """The DataTree of an online SMC run: as many draws as the final particles' ESS, the particles and the
@@ -289,7 +299,11 @@ def from_online(run: OnlineRun, summary, offline: ExactRun | None = None, exact_
     n = weighted_draw_count(log_w)
     idx = resample(jax.random.PRNGKey(seed), np.exp(log_w - np.logaddexp.reduce(log_w)), n)
     cells = tuple(particles[idx, s] for s in range(particles.shape[1]))
-    step_ll = None if offline is None else offline.step_log_likelihoods[(slice(None), *cells)].T
+    if prepared.model.mass_factors:  # the particle's mass factors: its strengths read at the levels they move to
+        cells, read = cells[:-2], _mass_read(cells, prepared.model.mass_shifts, len(prepared.model.strengths))
+    else:
+        read = cells
+    step_ll = None if offline is None else offline.step_log_likelihoods[(slice(None), *read)].T
     smc, steps = run.smc, run.tables.steps
     stats = xr.Dataset(
         {"log_weight": (("particle",), log_w),

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from flatland_ppl.errors import ModelError, SettingsError
+from flatland_ppl.errors import ModelError
 from flatland_ppl.gspi.contraction import GSPILikelihood
 from flatland_ppl.gspi.model_file import load_model_file
 from flatland_ppl.inference import enumerate_model
@@ -170,14 +170,62 @@ def test_a_bad_mass_declaration_is_one_line_naming_it(tmp_path, body, message):
     assert "\n" not in str(err.value) and str(path) in str(err.value)
 
 
-def test_online_smc_refuses_the_mass_factors(mass_model):
+def test_the_cells_a_mass_hypothesis_reads_are_its_strengths_moved_by_its_shifts():
+    from flatland_ppl.gspi.contraction import mass_read_cells, with_mass_axes
+
+    rng = np.random.default_rng(2)
+    alive = rng.random((2, 3, 3, 2, 3, 3, 2, 3, 3)) < 0.05  # (H, one noise axis, m_i, m_j)
+    by_hand = np.zeros((2, 3, 3, 2, 3, 3), bool)
+    for g0, f0, a0, g1, f1, a1, n, m0, m1 in zip(*np.nonzero(alive)):
+        by_hand[g0, min(max(f0 + SHIFT[m0], 0), 2), a0, g1, min(max(f1 + SHIFT[m1], 0), 2), a1] = True
+    np.testing.assert_array_equal(mass_read_cells(alive, SHIFT), by_hand)
+    grid = jnp.asarray(rng.normal(size=(2, 3, 3, 2, 3, 3, 2)))
+    extended = np.asarray(with_mass_axes(grid, SHIFT))
+    for m0, m1 in itertools.product(range(3), range(3)):
+        for f0, f1 in itertools.product(range(3), range(3)):
+            np.testing.assert_array_equal(extended[:, f0, :, :, f1, :, :, m0, m1],
+                                          np.asarray(grid)[:, min(max(f0 + SHIFT[m0], 0), 2), :, :,
+                                                           min(max(f1 + SHIFT[m1], 0), 2)])
+
+
+def test_online_smc_keeps_the_masses_in_its_particles_and_agrees_with_enumeration(mass_model, tiny_stimulus_path):
+    """Online SMC with MASS_FACTORS (20000 particles over (H, noise, m_i, m_j)): each step's particle marginals
+    within 0.03 of the exact filtered posterior with the masses summed out, the log evidence within 0.35 (the
+    tolerances of the default model's test in test_online.py), and the offline answer equal to enumeration's."""
     import jax
 
-    from flatland_ppl.gspi.online import run_online
+    from flatland_ppl.gspi.online import SMCSettings, gibbs_blocks, offline_exact, run_online, stimulus_frames
+    from flatland_ppl.gspi.run import run_exact
+    from flatland_ppl.physics.stimulus import load_stimulus
+    from flatland_ppl.results.summary import _filtered_core_posteriors
+    from flatland_ppl.settings import Execution, SearchBudget
 
-    stim = demo()
-    with pytest.raises(SettingsError, match="online SMC does not sum out MASS_FACTORS"):
-        run_online(stim.scene, stim.params, iter(()), mass_model, rng_key=jax.random.PRNGKey(0))
+    assert gibbs_blocks(5, True) == ((0, 1, 2, 11), (3, 4, 5, 12), (0, 2, 3, 5), (6, 7, 8, 9, 10), (11, 12))
+    budget, one = SearchBudget(simulations=6, depth=2), Execution(workers=1, progress=False)
+    stim = load_stimulus(tiny_stimulus_path)
+    run = run_online(stim.scene, stim.params, stimulus_frames(stim), mass_model, rng_key=jax.random.PRNGKey(0),
+                     budget=budget, execution=one, settings=SMCSettings(particles=20000))
+    exact, running = offline_exact(run)
+    masses = (mass_model.mass_shifts, mass_model.mass_prior)
+    filtered = _filtered_core_posteriors(exact.log_prior, exact.step_log_likelihoods, masses)
+    particles = np.asarray(run.smc.posteriors)
+    assert particles.shape == exact.step_log_likelihoods.shape
+    core = particles.sum(axis=tuple(range(7, particles.ndim)))
+    for t in range(len(filtered)):
+        for axes in ((0, 2), (3, 5), (1, 4), (2, 5)):
+            drop = tuple(a for a in range(6) if a not in axes)
+            np.testing.assert_allclose(core[t].sum(axis=drop), filtered[t].sum(axis=drop), atol=0.03,
+                                       err_msg=f"step {t}: axes {axes}")
+    np.testing.assert_allclose(np.asarray(run.smc.log_evidence), running, atol=0.35)
+    enum = run_exact(stim, MASS_MODEL, budget=budget, execution=one)
+    assert np.logaddexp.reduce(exact.log_joint.ravel()) == pytest.approx(np.logaddexp.reduce(enum.log_joint.ravel()),
+                                                                         abs=1e-9)
+    np.testing.assert_allclose(exact.log_joint, enum.log_joint, atol=1e-9)
+    from flatland_ppl.results.datatree import from_online
+    from flatland_ppl.results.summary import summarise
+
+    dt = from_online(run, summarise(run), exact, seed=0)
+    assert "log_likelihood" in dt.children
 
 
 def log_mixture_by_hand(grid):
