@@ -334,7 +334,8 @@ class GSPILikelihood:
         if not self.mass_shifts:
             return self.grid()
         if self._mass_grid is None:
-            self._mass_grid = mass_marginal_grid(self.grid(), self.mass_shifts, self.mass_prior)
+            self._mass_grid = jnp.asarray(mass_marginal_grid(np.asarray(self.grid()), self.mass_shifts,
+                                                             self.mass_prior))
         return self._mass_grid
 
 
@@ -354,20 +355,26 @@ def mass_marginal(grid: jnp.ndarray, values: Sequence, shifts: Sequence[int], pr
     return logsumexp(grid[tuple(idx)] + log_prior, axis=(0, 1))
 
 
-def _mass_shifted(grid: jnp.ndarray, shifts: Sequence[int]):
+def _mass_shifted(grid, shifts: Sequence[int], xp=jnp):
     """(k_i, k_j, grid read at each agent's strength level moved by shifts[k_i], shifts[k_j], clipped) for every
-    pair of mass factors: the two strength axes re-indexed by a small vector (``jnp.take``), not a gather through
-    full-size index arrays."""
+    pair of mass factors: the two strength axes re-indexed by a small vector (``take``), not a gather through
+    full-size index arrays; ``xp`` is numpy or jax.numpy."""
     top = grid.shape[1] - 1
-    levels = jnp.arange(top + 1)
+    levels = np.arange(top + 1)
     for k_i, s_i in enumerate(shifts):
-        moved_i = jnp.take(grid, jnp.clip(levels + s_i, 0, top), axis=1)
+        moved_i = xp.take(grid, np.clip(levels + s_i, 0, top), axis=1)
         for k_j, s_j in enumerate(shifts):
-            yield k_i, k_j, jnp.take(moved_i, jnp.clip(levels + s_j, 0, top), axis=4)
+            yield k_i, k_j, xp.take(moved_i, np.clip(levels + s_j, 0, top), axis=4)
 
 
-def mass_marginal_grid(grid: jnp.ndarray, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
-    """``mass_marginal`` at every hypothesis of ``grid``: the same shape."""
+def mass_marginal_grid(grid, shifts: Sequence[int], prior: Sequence[float]):
+    """``mass_marginal`` at every hypothesis of ``grid``: the same shape. A numpy grid is summed in numpy (once per
+    run, eagerly: no JAX operation to compile), a JAX one (traced in the timeline's scan) in JAX."""
+    if isinstance(grid, np.ndarray):
+        with np.errstate(divide="ignore"):  # a mass factor of prior 0: log 0
+            log_p = np.log(np.asarray(prior, dtype=grid.dtype))
+        terms = [moved + (log_p[k_i] + log_p[k_j]) for k_i, k_j, moved in _mass_shifted(grid, shifts, np)]
+        return np.logaddexp.reduce(np.stack(terms), axis=0)
     from jax.scipy.special import logsumexp
 
     log_p = jnp.log(jnp.asarray(prior, dtype=grid.dtype))
@@ -422,6 +429,5 @@ def log_prior_grid(log_joint: np.ndarray, step_ll: np.ndarray, masses: tuple | N
     = (shifts, prior) their mass mixture (``mass_marginal``)."""
     total = np.asarray(step_ll).sum(axis=0)
     if masses:
-        with jax.enable_x64(True):
-            total = np.asarray(mass_marginal_grid(jnp.asarray(total), *masses))
+        total = mass_marginal_grid(np.asarray(total, dtype=np.float64), *masses)
     return np.asarray(log_joint) - total

@@ -405,12 +405,10 @@ def offline_exact(result: OnlineRun, execution: Execution = Execution(progress=F
             prepared.noise_grids, state_dims=prepared.state_dims, velocity_weight=prepared.tables.velocity_weight))
     masses = (prepared.model.mass_shifts, prepared.model.mass_prior) if prepared.model.mass_factors else None
     if masses:  # log p(x_1..t) = log sum_H p(H) sum_m p(m) L_1..t(H at m's levels)
-        with jax.enable_x64(True):
-            mixed = jax.jit(lambda c: mass_marginal_grid(c, *masses))
-            cumulative = np.cumsum(step_ll, axis=0)
-            running = np.array([np.logaddexp.reduce((log_prior + np.asarray(mixed(jnp.asarray(c)))).ravel())
-                                for c in cumulative])
-            joint = log_prior + np.asarray(mixed(jnp.asarray(cumulative[-1])))
+        cumulative = np.cumsum(step_ll, axis=0)
+        running = np.array([np.logaddexp.reduce((log_prior + mass_marginal_grid(c, *masses)).ravel())
+                            for c in cumulative])
+        joint = log_prior + mass_marginal_grid(cumulative[-1], *masses)
     else:
         running = np.logaddexp.reduce((log_prior[None] + np.cumsum(step_ll, axis=0)).reshape(len(step_ll), -1),
                                       axis=1)
