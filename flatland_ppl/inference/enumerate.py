@@ -100,15 +100,15 @@ def _joint(model, sites, args, kwargs, given: dict | None = None):
         shape = (n_particles.pop(),) + shape
     tr = handlers.trace(handlers.condition(handlers.seed(model, jax.random.PRNGKey(0)), data=values)).get_trace(
         *args, **kwargs)
-    joint = jnp.zeros(shape)
-    log_given = jnp.zeros(shape[:1]) if given else None
+    joint = np.zeros(shape)  # summed in numpy: eager JAX would compile an add and a broadcast per site and shape
+    log_given = np.zeros(shape[:1]) if given else None
     for name, site in tr.items():
         if site["type"] != "sample":
             continue
         lp = site["fn"].log_prob(site["value"])
         if site.get("scale") is not None:
             lp = lp * site["scale"]
-        lp = jnp.asarray(lp)
+        lp = np.asarray(lp, dtype=np.float64)
         if lp.ndim > len(shape):
             raise EnumerationError(f"site {name!r} has a log density of shape {lp.shape}, more dims than the "
                              f"{n} enumerated sites: reduce it to a scalar per hypothesis")
@@ -117,12 +117,12 @@ def _joint(model, sites, args, kwargs, given: dict | None = None):
             if any(k != 1 for k in padded.shape[1:]):
                 raise EnumerationError(f"continuous site {name!r} depends on the enumerated sites (its log density has "
                                  f"shape {lp.shape}): its prior may depend only on other continuous sites")
-            log_given = log_given + jnp.broadcast_to(padded.reshape(padded.shape[:1]), shape[:1])
-        joint = joint + jnp.broadcast_to(lp, shape)
+            log_given = log_given + np.broadcast_to(padded.reshape(padded.shape[:1]), shape[:1])
+        joint = joint + np.broadcast_to(lp, shape)
     order = tuple(range(n - 1, -1, -1))
     if given:
         order = (0,) + tuple(k + 1 for k in order)
-    joint = np.asarray(jnp.transpose(joint, order), dtype=np.float64)
+    joint = np.ascontiguousarray(np.transpose(joint, order))
     return joint, None if log_given is None else np.asarray(log_given, dtype=np.float64)
 
 
