@@ -606,7 +606,7 @@ SECTIONS = [  # (results file, the section written from it), in the order of RES
     ("smc_speed_paper", section_smc_speed), ("pruning", section_pruning), ("continuous_speed", section_continuous),
     ("paper_comparison", section_paper), ("calibration", section_calibration), ("robustness", section_robustness),
     ("grid_speed", section_grid_speed), ("calibration_robust", section_calibration),
-    ("calibration_mass", section_calibration), ("scene_families", section_scene_families), ("fuzz", section_fuzz), ("defects", section_defects),
+    ("scene_families", section_scene_families), ("fuzz", section_fuzz), ("defects", section_defects),
     ("kill_resume", section_kill_resume), ("speed", section_speed), ("known_bugs", section_known_bugs), ("experiment_selection", section_experiment_selection), ("mutation", section_mutation),
 ]
 

@@ -21,6 +21,12 @@ What it changes from the paper's model (``models/gspi.py``, kept for exact repro
   same rule (``GeneratorConfig.social_own_weight``). With w = 1 a social agent pursued its own goal on about
   70 % of the steps and many helpers and hinderers were indistinguishable from neutral agents (relation
   accuracy .67 on 12 matched stimuli of the tuning seed); with w = 0.25 it was .92.
+- **Each agent's mass is unknown to the observer** (``MASS_FACTORS``: 1/1.5, 1 or 1.5 times the nominal mass,
+  ``MASS_PRIOR`` 1/4, 1/2, 1/4). A push of force f on a body m times heavier moves it like f / m, so on this
+  geometric strength grid (ratio 1.5) hypothesis (f_k, m) reads the planner's tables at level k - log_1.5(m),
+  clipped: no extra tables. The likelihood sums the masses out, so a body heavier or lighter than it looks is
+  not read as a weaker or stronger agent (``benchmarks/robustness.py``: confident errors under perturbed
+  physics 7.5 % -> 3.3 % on seed 2027, none of them a strength comparison).
 - **A prior over the pair's social structure: at most one agent is social**, as the generator draws them.
   P(neutral pair) = P(friendly) = P(adversarial) = 1/3, and within a social pair either agent is the social
   one with P = 1/2 (``FIRST_ALPHA`` and the second agent's alpha conditional on the first's, below).
@@ -45,6 +51,8 @@ ACTION_TEMPERATURES = (0.05, 0.3)
 LAPSES = (0.05, 0.2)
 OBJECTIVE_TEMPERATURES = (0.05, 0.5)
 FORCE_SCALES = (1.0, 3.0)
+MASS_FACTORS = (1 / 1.5, 1.0, 1.5)  # each agent's mass, as a factor of its nominal one (summed out)
+MASS_PRIOR = (0.25, 0.5, 0.25)
 
 ENUM = {"enumerate": "parallel"}
 NEUTRAL = ALPHAS.index(0.0)

@@ -1,4 +1,4 @@
-"""Each agent's mass unknown to the observer (``MASS_FACTORS``; ``benchmarks/models/gspi_robust_mass.py``): the
+"""Each agent's mass unknown to the observer (``MASS_FACTORS``; the default ``models/gspi_robust.py``): the
 likelihood's sum over the mass factors against the sum written out by hand, the strength posterior by hand, the
 timeline against the filtered posterior by hand, the DataTree's per-step log-likelihoods, SBC's simulated
 strengths, and the model-file errors."""
@@ -17,7 +17,7 @@ from flatland_ppl.gspi.model_file import load_model_file
 from flatland_ppl.inference import enumerate_model
 from flatland_ppl.results.summary import summarise_grid
 
-MASS_MODEL = Path(__file__).parents[2] / "benchmarks" / "models" / "gspi_robust_mass.py"
+MASS_MODEL = Path(__file__).parents[2] / "models" / "gspi_robust.py"
 NOISE = {"beta": (10.0, 20.0, 40.0, 80.0), "action_temperature": (0.05, 0.3), "lapse": (0.05, 0.2),
          "objective_temperature": (0.05, 0.5), "force_scale": (1.0, 3.0)}
 MASS_PRIOR = (0.25, 0.5, 0.25)  # mass x 1/1.5, x 1, x 1.5 ...
