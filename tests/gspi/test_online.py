@@ -9,6 +9,7 @@ import jax
 import numpy as np
 import pytest
 
+from flatland_ppl.gspi.contraction import mass_marginal_grid
 from flatland_ppl.gspi.online import GIBBS_BLOCKS, SMCSettings, offline_exact, run_online, stimulus_frames, transitions
 from flatland_ppl.gspi.run import run_exact
 from flatland_ppl.physics.stimulus import load_stimulus
@@ -67,7 +68,11 @@ def test_online_smc_agrees_with_exact_enumeration_on_a_real_stimulus(tiny, onlin
     (4 sd: over 30 seeds the first step's estimate alone has sd 0.086 on the default model's 518,400
     hypotheses) with 20000 particles; the offline answer equals `flatland infer --method enum`."""
     exact, exact_ev = offline_exact(online_tiny)
-    cumulative = exact.log_prior + np.cumsum(exact.step_log_likelihoods, axis=0)
+    mf = online_tiny.prepared.model
+    steps = np.cumsum(exact.step_log_likelihoods, axis=0)
+    if mf.mass_factors:  # the default sums each agent's mass out: the steps so far mixed over the masses
+        steps = np.stack([mass_marginal_grid(c, mf.mass_shifts, mf.mass_prior) for c in steps])
+    cumulative = exact.log_prior + steps
     particles = np.asarray(online_tiny.smc.posteriors)
     assert particles.shape == cumulative.shape
     for t in range(len(cumulative)):
