@@ -51,7 +51,8 @@ def test_render_labels_can_be_hidden(tmp_path):
 
 def test_demo_quick(tmp_path, capsys):
     """The quick demo (1 s of the default stimulus) shows who is stronger, not yet who hinders: GSPI must read
-    purple (45) as stronger than orange (20)."""
+    purple (45) as stronger than orange (20). The default sums each agent's mass out, so equal strengths of 30
+    with orange heavier and purple lighter (mass prior 1/4 x 1/4) explain the motion too: P(stronger) 15/16."""
     assert main(["demo", "--out", str(tmp_path), "--quick"]) == 0
     for name in ("stimulus.npz", "stimulus.mp4", "keyframes.png", "gspi/summary.json", "gspi/posterior.png",
                  "gspi/timeline.png", "gspi/posterior.nc"):
@@ -59,7 +60,7 @@ def test_demo_quick(tmp_path, capsys):
     truth = load_stimulus(tmp_path / "stimulus.npz").ground_truth
     assert truth["relationship"] == "adversarial" and truth["strengths"] == [20.0, 45.0]
     strength = json.loads((tmp_path / "gspi" / "summary.json").read_text())["strength"]
-    assert strength["pair"] == ["orange", "purple"] and strength["p_weaker"] > 0.99
+    assert strength["pair"] == ["orange", "purple"] and strength["p_weaker"] > 0.93
     assert strength["expected_difference"] == pytest.approx(20.0 - 45.0, abs=0.5)
     assert any(line.startswith("purple stronger p = 1.00") for line in capsys.readouterr().out.splitlines())
 
