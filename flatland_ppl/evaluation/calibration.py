@@ -22,7 +22,7 @@ The generative process simulated here (``simulate_from_prior``) is the one GSPI 
    strength ``STRENGTHS[f]``, its alpha ``ALPHAS[a]`` towards the other agent (0 towards itself), and its
    own weight ``OWN_WEIGHT_WHEN_SOCIAL`` if that alpha is not 0, else 1; with ``MASS_FACTORS`` each agent's
    mass factor is drawn from ``MASS_PRIOR`` and its strength is the level that mass makes it act at, as the
-   likelihood reads it (``contraction.mass_marginal``);
+   likelihood reads it (``contraction.mass_marginal_grid``);
 4. the agents act with ``flatland_ppl.agents.episodes.run_episode`` under the planner the observer assumes: the
    model file's action temperature, lapse and objective temperature (the drawn levels where the model
    file makes them latent sites), and the MCTS simulations and depth that inference uses. The observed state

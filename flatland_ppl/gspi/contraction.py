@@ -339,22 +339,6 @@ class GSPILikelihood:
         return self._mass_grid
 
 
-def mass_marginal(grid: jnp.ndarray, values: Sequence, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
-    """log sum_{m_i, m_j} p(m_i) p(m_j) grid[g_i, f_i + s(m_i), alpha_i, g_j, f_j + s(m_j), alpha_j, *levels] for
-    the broadcast index arrays ``values`` (in the grid's axis order), the strength levels clipped to the grid:
-    each agent's mass factor summed out (``ModelFile.mass_shifts``)."""
-    from jax.scipy.special import logsumexp
-
-    idx = list(jnp.broadcast_arrays(*(jnp.asarray(v, dtype=jnp.int32) for v in values)))
-    dims, n, top = idx[0].ndim, len(shifts), grid.shape[1] - 1
-    shift = jnp.asarray(shifts, dtype=jnp.int32)
-    idx[1] = jnp.clip(idx[1] + shift.reshape((n, 1) + (1,) * dims), 0, top)  # two new leading axes: m_i, m_j
-    idx[4] = jnp.clip(idx[4] + shift.reshape((1, n) + (1,) * dims), 0, top)
-    log_p = jnp.log(jnp.asarray(prior, dtype=grid.dtype))
-    log_prior = (log_p[:, None] + log_p[None, :]).reshape((n, n) + (1,) * dims)
-    return logsumexp(grid[tuple(idx)] + log_prior, axis=(0, 1))
-
-
 def _mass_shifted(grid, shifts: Sequence[int], xp=jnp):
     """(k_i, k_j, grid read at each agent's strength level moved by shifts[k_i], shifts[k_j], clipped) for every
     pair of mass factors: the two strength axes re-indexed by a small vector (``take``), not a gather through
@@ -368,7 +352,9 @@ def _mass_shifted(grid, shifts: Sequence[int], xp=jnp):
 
 
 def mass_marginal_grid(grid, shifts: Sequence[int], prior: Sequence[float]):
-    """``mass_marginal`` at every hypothesis of ``grid``: the same shape. A numpy grid is summed in numpy (once per
+    """log sum_{m_i, m_j} p(m_i) p(m_j) grid[g_i, f_i + s(m_i), alpha_i, g_j, f_j + s(m_j), alpha_j, *levels] at
+    every hypothesis, the strength levels clipped to the grid: each agent's mass factor summed out
+    (``ModelFile.mass_shifts``); the same shape as ``grid``. A numpy grid is summed in numpy (once per
     run, eagerly: no JAX operation to compile), a JAX one (traced in the timeline's scan) in JAX."""
     if isinstance(grid, np.ndarray):
         with np.errstate(divide="ignore"):  # a mass factor of prior 0: log 0
@@ -426,7 +412,7 @@ def mass_read_cells(alive: np.ndarray, shifts: Sequence[int]) -> np.ndarray:
 
 def log_prior_grid(log_joint: np.ndarray, step_ll: np.ndarray, masses: tuple | None = None) -> np.ndarray:
     """log p(H): the log joint less the log-likelihood, the sum of the per-step ones (T, ...), or with ``masses``
-    = (shifts, prior) their mass mixture (``mass_marginal``)."""
+    = (shifts, prior) their mass mixture (``mass_marginal_grid``)."""
     total = np.asarray(step_ll).sum(axis=0)
     if masses:
         total = mass_marginal_grid(np.asarray(total, dtype=np.float64), *masses)

@@ -110,26 +110,21 @@ def grid_draws(prepared: Prepared, cells: tuple) -> dict:
 def _with_masses(step_ll: np.ndarray, cells: tuple, mf, rng: np.random.Generator) -> tuple:
     """The grid cells the likelihood read for each posterior draw of H when each agent's mass is summed out
     (``MASS_FACTORS``): the draw's mass factors drawn from p(m_i, m_j | H, x), its strength indices moved to the
-    levels they read (``contraction.mass_marginal``), so that its per-step log-likelihoods are those of one
+    levels they read (``contraction.mass_marginal_grid``), so that its per-step log-likelihoods are those of one
     (H, m)."""
     total = step_ll.sum(axis=0)
-    shifts, top = np.asarray(mf.mass_shifts), total.shape[1] - 1
-    shape = (len(cells[0]), len(shifts), len(shifts))  # (draws, m_i, m_j)
-    f_i = np.broadcast_to(np.clip(cells[1][:, None, None] + shifts[None, :, None], 0, top), shape)
-    f_j = np.broadcast_to(np.clip(cells[4][:, None, None] + shifts[None, None, :], 0, top), shape)
-    full = [np.broadcast_to(np.asarray(c)[:, None, None], shape) for c in cells]
-    full[1], full[4] = f_i, f_j
+    n, levels = len(mf.mass_shifts), total.shape[1]
+    shape = (len(cells[0]), n, n)  # (draws, m_i, m_j)
+    masses = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    every = tuple(np.broadcast_to(np.asarray(c)[:, None, None], shape) for c in cells) + tuple(
+        np.broadcast_to(m, shape) for m in masses)
     with np.errstate(divide="ignore"):  # a mass factor of prior 0: log 0 = -inf, never drawn
         log_p = np.log(np.asarray(mf.mass_prior))
-    logw = total[tuple(full)] + log_p[None, :, None] + log_p[None, None, :]
+    logw = total[_mass_read(every, mf.mass_shifts, levels)] + log_p[None, :, None] + log_p[None, None, :]
     flat = logw.reshape(len(logw), -1)
     w = np.exp(flat - flat.max(axis=1, keepdims=True))
     pick = (rng.random(len(w))[:, None] * w.sum(axis=1, keepdims=True) < np.cumsum(w, axis=1)).argmax(axis=1)
-    a, b = np.unravel_index(pick, logw.shape[1:])
-    rows = np.arange(len(w))
-    out = list(cells)
-    out[1], out[4] = f_i[rows, a, b], f_j[rows, a, b]
-    return tuple(out)
+    return _mass_read((*cells, *np.unravel_index(pick, logw.shape[1:])), mf.mass_shifts, levels)
 
 
 def _sample_grid(log_p: np.ndarray, n: int, rng: np.random.Generator) -> tuple:

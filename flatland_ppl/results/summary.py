@@ -75,7 +75,7 @@ def summarise_grid(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, al
                    times: np.ndarray, noise_grids: dict | None = None, masses: tuple | None = None) -> GSPISummary:
     """Summaries from the log joint over (g_i, f_i, alpha_i, g_j, f_j, alpha_j, *noise levels) and the per-step
     log-likelihoods (T, ...); ``masses`` = (shifts, prior) when each agent's mass is summed out
-    (``contraction.mass_marginal``): the likelihood of the steps so far is then the mass mixture of their sum."""
+    (``contraction.mass_marginal_grid``): the likelihood of the steps so far is then the mass mixture of their sum."""
     log_ev = float(np.logaddexp.reduce(joint_grid.ravel()))
     # filtered posterior after each step: prior x the likelihood of the steps so far
     from flatland_ppl.gspi.contraction import log_prior_grid
