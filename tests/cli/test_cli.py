@@ -52,7 +52,7 @@ def test_render_labels_can_be_hidden(tmp_path):
 def test_demo_quick(tmp_path, capsys):
     """The quick demo (1 s of the default stimulus) shows who is stronger, not yet who hinders: GSPI must read
     purple (45) as stronger than orange (20). The default sums each agent's mass out, so equal strengths of 30
-    with orange heavier and purple lighter (mass prior 1/4 x 1/4) explain the motion too: P(stronger) 15/16."""
+    with orange heavier and purple lighter (mass prior 1/4 x 1/4) explain the motion too: P(stronger) 15/16, E[f_orange - f_purple] -18.75."""
     assert main(["demo", "--out", str(tmp_path), "--quick"]) == 0
     for name in ("stimulus.npz", "stimulus.mp4", "keyframes.png", "gspi/summary.json", "gspi/posterior.png",
                  "gspi/timeline.png", "gspi/posterior.nc"):
@@ -60,9 +60,11 @@ def test_demo_quick(tmp_path, capsys):
     truth = load_stimulus(tmp_path / "stimulus.npz").ground_truth
     assert truth["relationship"] == "adversarial" and truth["strengths"] == [20.0, 45.0]
     strength = json.loads((tmp_path / "gspi" / "summary.json").read_text())["strength"]
-    assert strength["pair"] == ["orange", "purple"] and strength["p_weaker"] > 0.93
-    assert strength["expected_difference"] == pytest.approx(20.0 - 45.0, abs=0.5)
-    assert any(line.startswith("purple stronger p = 1.00") for line in capsys.readouterr().out.splitlines())
+    assert strength["pair"] == ["orange", "purple"] and strength["p_weaker"] == pytest.approx(15 / 16, abs=1e-6)
+    # orange 20 (P 3/4: nominal or heavier, clipped) or 30 (heavier); purple 45 (3/4) or 30 (lighter)
+    by_hand = (0.75 * 20.0 + 0.25 * 30.0) - (0.75 * 45.0 + 0.25 * 30.0)
+    assert strength["expected_difference"] == pytest.approx(by_hand, abs=0.01)
+    assert any(line.startswith("purple stronger p = .94") for line in capsys.readouterr().out.splitlines())
 
 
 def test_gspi_reads_the_demo_stimulus(tmp_path, capsys):
