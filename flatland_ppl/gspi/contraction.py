@@ -334,40 +334,33 @@ class GSPILikelihood:
         if not self.mass_shifts:
             return self.grid()
         if self._mass_grid is None:
-            self._mass_grid = mass_marginal_grid(self.grid(), self.mass_shifts, self.mass_prior)
+            self._mass_grid = jnp.asarray(mass_marginal_grid(np.asarray(self.grid()), self.mass_shifts,
+                                                             self.mass_prior))
         return self._mass_grid
 
 
-def mass_marginal(grid: jnp.ndarray, values: Sequence, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
-    """log sum_{m_i, m_j} p(m_i) p(m_j) grid[g_i, f_i + s(m_i), alpha_i, g_j, f_j + s(m_j), alpha_j, *levels] for
-    the broadcast index arrays ``values`` (in the grid's axis order), the strength levels clipped to the grid:
-    each agent's mass factor summed out (``ModelFile.mass_shifts``)."""
-    from jax.scipy.special import logsumexp
-
-    idx = list(jnp.broadcast_arrays(*(jnp.asarray(v, dtype=jnp.int32) for v in values)))
-    dims, n, top = idx[0].ndim, len(shifts), grid.shape[1] - 1
-    shift = jnp.asarray(shifts, dtype=jnp.int32)
-    idx[1] = jnp.clip(idx[1] + shift.reshape((n, 1) + (1,) * dims), 0, top)  # two new leading axes: m_i, m_j
-    idx[4] = jnp.clip(idx[4] + shift.reshape((1, n) + (1,) * dims), 0, top)
-    log_p = jnp.log(jnp.asarray(prior, dtype=grid.dtype))
-    log_prior = (log_p[:, None] + log_p[None, :]).reshape((n, n) + (1,) * dims)
-    return logsumexp(grid[tuple(idx)] + log_prior, axis=(0, 1))
-
-
-def _mass_shifted(grid: jnp.ndarray, shifts: Sequence[int]):
+def _mass_shifted(grid, shifts: Sequence[int], xp=jnp):
     """(k_i, k_j, grid read at each agent's strength level moved by shifts[k_i], shifts[k_j], clipped) for every
-    pair of mass factors: the two strength axes re-indexed by a small vector (``jnp.take``), not a gather through
-    full-size index arrays."""
+    pair of mass factors: the two strength axes re-indexed by a small vector (``take``), not a gather through
+    full-size index arrays; ``xp`` is numpy or jax.numpy."""
     top = grid.shape[1] - 1
-    levels = jnp.arange(top + 1)
+    levels = np.arange(top + 1)
     for k_i, s_i in enumerate(shifts):
-        moved_i = jnp.take(grid, jnp.clip(levels + s_i, 0, top), axis=1)
+        moved_i = xp.take(grid, np.clip(levels + s_i, 0, top), axis=1)
         for k_j, s_j in enumerate(shifts):
-            yield k_i, k_j, jnp.take(moved_i, jnp.clip(levels + s_j, 0, top), axis=4)
+            yield k_i, k_j, xp.take(moved_i, np.clip(levels + s_j, 0, top), axis=4)
 
 
-def mass_marginal_grid(grid: jnp.ndarray, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
-    """``mass_marginal`` at every hypothesis of ``grid``: the same shape."""
+def mass_marginal_grid(grid, shifts: Sequence[int], prior: Sequence[float]):
+    """log sum_{m_i, m_j} p(m_i) p(m_j) grid[g_i, f_i + s(m_i), alpha_i, g_j, f_j + s(m_j), alpha_j, *levels] at
+    every hypothesis, the strength levels clipped to the grid: each agent's mass factor summed out
+    (``ModelFile.mass_shifts``); the same shape as ``grid``. A numpy grid is summed in numpy (once per
+    run, eagerly: no JAX operation to compile), a JAX one (traced in the timeline's scan) in JAX."""
+    if isinstance(grid, np.ndarray):
+        with np.errstate(divide="ignore"):  # a mass factor of prior 0: log 0
+            log_p = np.log(np.asarray(prior, dtype=grid.dtype))
+        terms = [moved + (log_p[k_i] + log_p[k_j]) for k_i, k_j, moved in _mass_shifted(grid, shifts, np)]
+        return np.logaddexp.reduce(np.stack(terms), axis=0)
     from jax.scipy.special import logsumexp
 
     log_p = jnp.log(jnp.asarray(prior, dtype=grid.dtype))
@@ -385,11 +378,42 @@ def mass_mixture(weights: jnp.ndarray, shifts: Sequence[int], prior: Sequence[fl
     return out
 
 
+def with_mass_axes(grid: jnp.ndarray, shifts: Sequence[int]) -> jnp.ndarray:
+    """``grid`` (G, F, K, G, F, K, *levels) with two trailing axes (m_i, m_j): entry [..., k_i, k_j] is the grid read
+    at each agent's strength level moved by its mass factor's shift (clipped): the hypotheses (H, m) of a filter
+    that keeps each agent's mass as part of its particles (``gspi.online``)."""
+    n = len(shifts)
+    stacked = jnp.stack([moved for _, _, moved in _mass_shifted(grid, shifts)], axis=-1)
+    return stacked.reshape(stacked.shape[:-1] + (n, n))
+
+
+def with_mass_prior(log_prior: np.ndarray, prior: Sequence[float]) -> np.ndarray:
+    """log p(H) + log p(m_i) + log p(m_j), the mass axes trailing (the prior of ``with_mass_axes``'s grid)."""
+    with np.errstate(divide="ignore"):  # a mass factor of prior 0: log 0
+        log_p = np.log(np.asarray(prior, dtype=float))
+    return np.asarray(log_prior)[..., None, None] + log_p[:, None] + log_p[None, :]
+
+
+def mass_read_cells(alive: np.ndarray, shifts: Sequence[int]) -> np.ndarray:
+    """The cells (G, F, K, G, F, K) of the tables that the hypotheses (H, *levels, m_i, m_j) in ``alive`` read:
+    H at each agent's strength level moved by its mass's shift (clipped)."""
+    alive = np.asarray(alive, dtype=bool)
+    core = alive.any(axis=tuple(range(6, alive.ndim - 2))) if alive.ndim > 8 else alive
+    top = core.shape[1] - 1
+    out = np.zeros(core.shape[:6], dtype=bool)
+    for k_i, s_i in enumerate(shifts):
+        for k_j, s_j in enumerate(shifts):
+            live = core[..., k_i, k_j]
+            for f_i in range(top + 1):
+                for f_j in range(top + 1):
+                    out[:, min(max(f_i + s_i, 0), top), :, :, min(max(f_j + s_j, 0), top)] |= live[:, f_i, :, :, f_j]
+    return out
+
+
 def log_prior_grid(log_joint: np.ndarray, step_ll: np.ndarray, masses: tuple | None = None) -> np.ndarray:
     """log p(H): the log joint less the log-likelihood, the sum of the per-step ones (T, ...), or with ``masses``
-    = (shifts, prior) their mass mixture (``mass_marginal``)."""
+    = (shifts, prior) their mass mixture (``mass_marginal_grid``)."""
     total = np.asarray(step_ll).sum(axis=0)
     if masses:
-        with jax.enable_x64(True):
-            total = np.asarray(mass_marginal_grid(jnp.asarray(total), *masses))
+        total = mass_marginal_grid(np.asarray(total, dtype=np.float64), *masses)
     return np.asarray(log_joint) - total

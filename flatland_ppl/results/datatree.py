@@ -110,26 +110,21 @@ def grid_draws(prepared: Prepared, cells: tuple) -> dict:
 def _with_masses(step_ll: np.ndarray, cells: tuple, mf, rng: np.random.Generator) -> tuple:
     """The grid cells the likelihood read for each posterior draw of H when each agent's mass is summed out
     (``MASS_FACTORS``): the draw's mass factors drawn from p(m_i, m_j | H, x), its strength indices moved to the
-    levels they read (``contraction.mass_marginal``), so that its per-step log-likelihoods are those of one
+    levels they read (``contraction.mass_marginal_grid``), so that its per-step log-likelihoods are those of one
     (H, m)."""
     total = step_ll.sum(axis=0)
-    shifts, top = np.asarray(mf.mass_shifts), total.shape[1] - 1
-    shape = (len(cells[0]), len(shifts), len(shifts))  # (draws, m_i, m_j)
-    f_i = np.broadcast_to(np.clip(cells[1][:, None, None] + shifts[None, :, None], 0, top), shape)
-    f_j = np.broadcast_to(np.clip(cells[4][:, None, None] + shifts[None, None, :], 0, top), shape)
-    full = [np.broadcast_to(np.asarray(c)[:, None, None], shape) for c in cells]
-    full[1], full[4] = f_i, f_j
+    n, levels = len(mf.mass_shifts), total.shape[1]
+    shape = (len(cells[0]), n, n)  # (draws, m_i, m_j)
+    masses = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    every = tuple(np.broadcast_to(np.asarray(c)[:, None, None], shape) for c in cells) + tuple(
+        np.broadcast_to(m, shape) for m in masses)
     with np.errstate(divide="ignore"):  # a mass factor of prior 0: log 0 = -inf, never drawn
         log_p = np.log(np.asarray(mf.mass_prior))
-    logw = total[tuple(full)] + log_p[None, :, None] + log_p[None, None, :]
+    logw = total[_mass_read(every, mf.mass_shifts, levels)] + log_p[None, :, None] + log_p[None, None, :]
     flat = logw.reshape(len(logw), -1)
     w = np.exp(flat - flat.max(axis=1, keepdims=True))
     pick = (rng.random(len(w))[:, None] * w.sum(axis=1, keepdims=True) < np.cumsum(w, axis=1)).argmax(axis=1)
-    a, b = np.unravel_index(pick, logw.shape[1:])
-    rows = np.arange(len(w))
-    out = list(cells)
-    out[1], out[4] = f_i[rows, a, b], f_j[rows, a, b]
-    return tuple(out)
+    return _mass_read((*cells, *np.unravel_index(pick, logw.shape[1:])), mf.mass_shifts, levels)
 
 
 def _sample_grid(log_p: np.ndarray, n: int, rng: np.random.Generator) -> tuple:
@@ -275,6 +270,16 @@ def from_exact(run: ExactRun, summary, *, draws: int, seed: int, stimulus: Stimu
                      groups={"probabilities": probabilities}, relative_to=relative_to)
 
 
+def _mass_read(cells: tuple, shifts, n_levels: int) -> tuple:
+    """The grid cells that particles (H, *levels, m_i, m_j) read: H at each agent's strength level moved by its mass
+    factor's shift (``contraction.with_mass_axes``), the mass cells dropped."""
+    shifts = np.asarray(shifts)
+    out = list(cells[:-2])
+    out[1] = np.clip(np.asarray(cells[1]) + shifts[np.asarray(cells[-2])], 0, n_levels - 1)
+    out[4] = np.clip(np.asarray(cells[4]) + shifts[np.asarray(cells[-1])], 0, n_levels - 1)
+    return tuple(out)
+
+
 def from_online(run: OnlineRun, summary, offline: ExactRun | None = None, exact_log_evidence=None, *,
                 seed: int = 0, prior_draws: int = PRIOR_DRAWS, relative_to=None, offline_summary=None):
     """The DataTree of an online SMC run: as many draws as the final particles' ESS, the particles and the
@@ -289,7 +294,11 @@ def from_online(run: OnlineRun, summary, offline: ExactRun | None = None, exact_
     n = weighted_draw_count(log_w)
     idx = resample(jax.random.PRNGKey(seed), np.exp(log_w - np.logaddexp.reduce(log_w)), n)
     cells = tuple(particles[idx, s] for s in range(particles.shape[1]))
-    step_ll = None if offline is None else offline.step_log_likelihoods[(slice(None), *cells)].T
+    if prepared.model.mass_factors:  # the particle's mass factors: its strengths read at the levels they move to
+        cells, read = cells[:-2], _mass_read(cells, prepared.model.mass_shifts, len(prepared.model.strengths))
+    else:
+        read = cells
+    step_ll = None if offline is None else offline.step_log_likelihoods[(slice(None), *read)].T
     smc, steps = run.smc, run.tables.steps
     stats = xr.Dataset(
         {"log_weight": (("particle",), log_w),
