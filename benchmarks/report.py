@@ -364,6 +364,15 @@ def section_robustness(r):
     if r.get("ideal"):
         rows += ["", "The *ideal observer* is told the condition's truth (the agents' noise) instead of inferring it: "
                  "the ceiling of what that motion shows."]
+        for condition, models in r["ideal"].items():
+            for name, m in models.items():
+                if "goal_expected_accuracy" in m:
+                    rows[-1] += (f" Its expected accuracy under its own posterior (the mean probability it gives "
+                                 f"its answer; the motion's generative model is its model, so this estimates the "
+                                 f"best accuracy any observer can reach on {condition}): goals "
+                                 f"{fmt(m['goal_expected_accuracy'])}, relation "
+                                 f"{fmt(m['relation_expected_accuracy'])}, strength "
+                                 f"{fmt(m['strength_expected_accuracy'])}.")
     rows += ["", "Conditions: " + "; ".join(
         f"{c}: " + (", ".join(f"{k} {v:g}" for k, v in m.items() if v is not None and v != {"mass_spread": 0,
                     "drag_scale": 1, "friction_scale": 1, "force_scale": 1, "position_noise": 0,

@@ -86,7 +86,9 @@ def judge(stim_path: Path, model_path: Path, cache: Path, workers: int) -> dict:
 
 
 def measures(rows: list[dict]) -> dict:
-    """Accuracy (ties 1/k), r, mean P(truth) and confident errors over the rows of one condition and model."""
+    """Accuracy (ties 1/k), r, mean P(truth) and confident errors over the rows of one condition and model, and the
+    accuracy the model expects of itself (the mean probability it gives its answer: for an observer whose model
+    is the one that made the motion, an unbiased estimate of the best accuracy any observer can reach)."""
     from flatland_ppl.evaluation.targets import Targets
 
     judgements = [Judgement.from_json(r) for r in rows]
@@ -94,7 +96,11 @@ def measures(rows: list[dict]) -> dict:
                for r in rows]
     table = score(judgements, targets)
     p_truth = {"goal": [], "relation": [], "strength": []}
+    p_answer = {"goal": [], "relation": [], "strength": []}  # the probability the model gives its own answer
     for j, r in zip(judgements, rows):
+        p_answer["goal"] += [float(np.max(j.goal_probs[k])) for k in range(2)]
+        p_answer["relation"].append(float(np.max(j.relationship_probs)))
+        p_answer["strength"].append(float(np.max(j.comparison_probs)))
         t = r["truth"]
         p_truth["goal"] += [float(j.goal_probs[k, t["goal"][k]]) for k in range(2)]
         p_truth["relation"].append(float(j.relationship_probs[t["relationship"]]))
@@ -105,6 +111,7 @@ def measures(rows: list[dict]) -> dict:
         **{f"{m}_accuracy": table[f"{m}_accuracy"] for m in ("goal", "relation", "strength")},
         **{f"{m}_r": table[f"{m}_r"] for m in ("goal", "relation", "strength")},
         **{f"{m}_mean_p_truth": float(np.mean(v)) for m, v in p_truth.items()},
+        **{f"{m}_expected_accuracy": float(np.mean(v)) for m, v in p_answer.items()},
         **{f"{m}_confident_errors": float(np.mean(np.asarray(v) < CONFIDENT)) for m, v in p_truth.items()},
         "mean_p_truth": float(every.mean()), "confident_errors": float(np.mean(every < CONFIDENT)),
         "n_judgements": int(every.size),
