@@ -183,23 +183,67 @@ def noise_combinations(observer: Observer, noise_grids: dict[str, tuple[float, .
     return out
 
 
+def _lapse_free_parts(kernel: jnp.ndarray, b_i: jnp.ndarray, b_j: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
+    """The parts of Eq. 5's bilinear sum_ab A_i(a) K(a, b) A_j(b) that do not depend on the lapse.
+
+    With lapse lambda over n actions each agent's action probabilities are A = (1 - lambda) B + lambda / n (B:
+    without lapse), so the sum is (1 - lambda)^2 B_i K B_j + (1 - lambda) lambda / n (B_i K 1 + 1 K B_j)
+    + (lambda / n)^2 1 K 1: one full contraction serves every lapse. ``kernel`` (T, a, b, X, Y), ``b_i``
+    (T, X, g, k, h, a), ``b_j`` (T, Y, h, l, g, b); returns (B_i K B_j (T, X, Y, g, k, h, l), B_i K 1
+    (T, X, Y, g, k, h, 1), 1 K B_j (T, X, Y, g, 1, h, l), 1 K 1 (T, X, Y, 1, 1, 1, 1))."""
+    m = jnp.einsum("tabxy,txgkha->txygkhb", kernel, b_i)
+    full = jnp.einsum("txygkhb,tyhlgb->txygkhl", m, b_j)
+    row = jnp.sum(m, axis=-1)[..., None]
+    col = jnp.einsum("tabxy,tyhlgb->txyghl", kernel, b_j)[:, :, :, :, None]
+    return full, row, col, jnp.sum(kernel, axis=(1, 2))[:, :, :, None, None, None, None]
+
+
 def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer, noise_grids: tuple,
                                 state_dims: int | None, velocity_weight: float | None) -> jnp.ndarray:
+    """``step_log_likelihoods`` at every combination of the declared noise levels, each part computed at the
+    levels it depends on: the action probabilities (without lapse) per action and objective temperature, the
+    kernel per beta and force scale, one contraction per pair of those (``_lapse_free_parts``), and from it
+    every lapse level."""
     grids = dict(noise_grids)
-    combos = {k: jnp.asarray(v) for k, v in noise_combinations(observer, grids).items()}
+    levels = {n: tuple(grids.get(n, (float(getattr(observer, n)),))) for n in NOISE_SITES}
+    alphas = jnp.asarray(alphas, dtype=jnp.float64)
+    n_actions = tables["action_values"].shape[-1]
 
-    def one(levels):
-        beta, tau, lapse, tau_o, scale = levels
-        if "force_scale" not in grids:
-            scale = observer.force_scale  # a constant: at 1 the table's own distances, no predictions needed
-        noisy = NoiseLevels(beta, tau, lapse, tau_o, scale, observer.own_weight_when_social, observer.kernel,
-                            observer.outlier, observer.broad_beta)
-        return step_log_likelihoods(tables, alphas, noisy, state_dims=state_dims, velocity_weight=velocity_weight)
+    def observer_at(beta, tau, tau_o):
+        return NoiseLevels(beta, tau, 0.0, tau_o, 1.0, observer.own_weight_when_social, observer.kernel,
+                           observer.outlier, observer.broad_beta)
 
-    out = jax.lax.map(one, tuple(combos[n] for n in NOISE_SITES))  # (C, T, ...)
-    sizes = tuple(len(v) for _, v in noise_grids)
-    out = out.reshape(sizes + out.shape[1:])
-    return jnp.moveaxis(out, tuple(range(len(sizes))), tuple(range(out.ndim - len(sizes), out.ndim)))
+    taus, tau_os = (jnp.asarray(v.ravel()) for v in np.meshgrid(levels["action_temperature"],
+                                                                 levels["objective_temperature"], indexing="ij"))
+    b_i, b_j = jax.lax.map(lambda lv: tuple(agent_action_probs(tables, k, alphas, observer_at(1.0, *lv))
+                                            for k in (0, 1)), (taus, tau_os))  # (Q, T, F, G, K, G, a)
+    kernels = []  # per (beta, force scale), the force scale fastest: (exp(log K - shift), shift (T,))
+    for beta in levels["beta"]:
+        for scale in levels["force_scale"]:
+            log_k = log_kernel(physics_distance(tables, scale, velocity_weight=velocity_weight),
+                               observer_at(beta, 1.0, 1.0), state_dims=state_dims)
+            shift = jnp.max(log_k, axis=(1, 2, 3, 4))  # keeps exp() from underflowing
+            shift = jnp.where(jnp.isfinite(shift), shift, 0.0)
+            kernels.append((jnp.exp(log_k - shift[:, None, None, None, None]), shift))
+    kernel, shift = (jnp.stack(v) for v in zip(*kernels))  # (P, T, a, b, X, Y), (P, T)
+    n_beta, n_tau, n_tau_o, n_scale = (len(levels[n]) for n in ("beta", "action_temperature",
+                                                                "objective_temperature", "force_scale"))
+    pairs = np.indices((n_beta, n_tau, n_tau_o, n_scale)).reshape(4, -1)
+    physics_index = jnp.asarray(pairs[0] * n_scale + pairs[3])
+    action_index = jnp.asarray(pairs[1] * n_tau_o + pairs[2])
+
+    def one(index):
+        p, q = index
+        full, row, col, total = _lapse_free_parts(kernel[p], b_i[q], b_j[q])
+        cross = row + col
+        return jnp.stack([jnp.log((1.0 - lapse) ** 2 * full + (1.0 - lapse) * lapse / n_actions * cross
+                                  + (lapse / n_actions) ** 2 * total) + shift[p][:, None, None, None, None, None, None]
+                          for lapse in levels["lapse"]])  # (L, T, X, Y, g, k, h, l)
+
+    out = jax.lax.map(one, (physics_index, action_index))  # (C, L, T, X, Y, g, k, h, l)
+    out = out.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:])
+    out = jnp.transpose(out, (5, 8, 6, 9, 10, 7, 11, 0, 1, 4, 2, 3))  # (T, g, X, k, h, Y, l, beta, tau, L, tau_o, s)
+    return out.reshape(out.shape[:7] + tuple(len(v) for _, v in noise_grids))
 
 
 _noise_jit = jax.jit(_noise_step_log_likelihoods, static_argnames=("alphas", "observer", "noise_grids", "state_dims",

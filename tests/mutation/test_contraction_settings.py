@@ -167,3 +167,20 @@ def test_the_tables_can_be_fetched_inside_a_vectorised_model():
     fetch = lambda: {"x": np.arange(3.0)}  # noqa: E731
     out = jax.vmap(lambda s: host_arrays(fetch)["x"] * s)(jnp.array([1.0, 2.0]))
     np.testing.assert_array_equal(out, [[0.0, 1.0, 2.0], [0.0, 2.0, 4.0]])
+
+
+def test_every_noise_site_at_once_is_the_observer_at_those_levels(tables):
+    """All five noise sites declared (each part of the contraction computed at the levels it depends on, one
+    contraction serving every lapse): each combination is the plain contraction at that observer."""
+    arrays = as_dict(tables, predictions_of(np.random.default_rng(7), tables))
+    observer = Observer(kernel="mixture", outlier=0.1, broad_beta=0.5, own_weight_when_social=0.25)
+    grids = {"beta": (2.0, 8.0, 30.0), "action_temperature": (0.05, 0.4), "lapse": (0.0, 0.05, 0.3),
+             "objective_temperature": (0.05, 0.5), "force_scale": (1.0, 2.5)}
+    out = np.asarray(noisy_step_log_likelihoods(arrays, ALPHAS, observer, grids, state_dims=D,
+                                                velocity_weight=VELOCITY_WEIGHT))
+    assert out.shape == (2, N_GOALS, 2, 3, N_GOALS, 2, 3, 3, 2, 3, 2, 2)
+    for index in np.ndindex(*out.shape[7:]):
+        levels = {name: grids[name][k] for name, k in zip(grids, index)}
+        want = step_log_likelihoods(arrays, ALPHAS, dataclasses.replace(observer, **levels), state_dims=D,
+                                    velocity_weight=VELOCITY_WEIGHT)
+        np.testing.assert_allclose(out[(Ellipsis, *index)], want, rtol=1e-10, atol=1e-10, err_msg=str(levels))
