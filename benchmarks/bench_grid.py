@@ -8,7 +8,7 @@ time into a fresh folder (so the likelihood tables are computed afresh: the same
 and timed as a whole process; then, in this process and on tables computed once, the part that differs is
 timed on its own: enumeration with the model file (the contraction over every noise level included) and the
 summary (the filtered posterior after every step). Target: the default costs at most 1.2 x the paper's.
-``--model NAME=PATH`` adds a candidate model file (for example ``benchmarks/models/gspi_robust_mass.py``),
+``--model NAME=PATH`` adds a candidate model file (for example ``benchmarks/models/gspi_robust_known_mass.py``),
 timed the same way and reported with its own ratio to the paper's.
 
 Usage:  .venv/bin/python benchmarks/bench_grid.py --workers 2 --repeat 5
