@@ -405,11 +405,16 @@ def mass_marginal_grid(grid, shifts: Sequence[int], prior: Sequence[float]):
             log_p = np.log(np.asarray(prior, dtype=grid.dtype))
         terms = [moved + (log_p[k_i] + log_p[k_j]) for k_i, k_j, moved in _mass_shifted(grid, shifts, np)]
         return np.logaddexp.reduce(np.stack(terms), axis=0)
-    from jax.scipy.special import logsumexp
-
-    log_p = jnp.log(jnp.asarray(prior, dtype=grid.dtype))
+    with np.errstate(divide="ignore"):
+        log_p = np.log(np.asarray(prior, dtype=np.float64))
+    # the largest term factored out by an elementwise maximum: XLA fuses the whole sum into one pass, where a
+    # logsumexp over the stacked terms took 2x as long (and the two agents' mixtures in turn, 1.7x)
     terms = [moved + (log_p[k_i] + log_p[k_j]) for k_i, k_j, moved in _mass_shifted(grid, shifts)]
-    return logsumexp(jnp.stack(terms), axis=0)
+    largest = terms[0]
+    for term in terms[1:]:
+        largest = jnp.maximum(largest, term)
+    safe = jnp.where(jnp.isfinite(largest), largest, 0.0)  # every term -inf: the sum is 0, its log -inf
+    return jnp.log(sum(jnp.exp(term - safe) for term in terms)) + safe
 
 
 def mass_mixture(weights: jnp.ndarray, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
@@ -420,22 +425,6 @@ def mass_mixture(weights: jnp.ndarray, shifts: Sequence[int], prior: Sequence[fl
     for k_i, k_j, moved in _mass_shifted(weights, shifts):
         out = out + (p[k_i] * p[k_j]) * moved
     return out
-
-
-def with_mass_axes(grid: jnp.ndarray, shifts: Sequence[int]) -> jnp.ndarray:
-    """``grid`` (G, F, K, G, F, K, *levels) with two trailing axes (m_i, m_j): entry [..., k_i, k_j] is the grid read
-    at each agent's strength level moved by its mass factor's shift (clipped): the hypotheses (H, m) of a filter
-    that keeps each agent's mass as part of its particles (``gspi.online``)."""
-    n = len(shifts)
-    stacked = jnp.stack([moved for _, _, moved in _mass_shifted(grid, shifts)], axis=-1)
-    return stacked.reshape(stacked.shape[:-1] + (n, n))
-
-
-def with_mass_prior(log_prior: np.ndarray, prior: Sequence[float]) -> np.ndarray:
-    """log p(H) + log p(m_i) + log p(m_j), the mass axes trailing (the prior of ``with_mass_axes``'s grid)."""
-    with np.errstate(divide="ignore"):  # a mass factor of prior 0: log 0
-        log_p = np.log(np.asarray(prior, dtype=float))
-    return np.asarray(log_prior)[..., None, None] + log_p[:, None] + log_p[None, :]
 
 
 def mass_read_cells(alive: np.ndarray, shifts: Sequence[int]) -> np.ndarray:

@@ -41,8 +41,6 @@ from flatland_ppl.gspi.contraction import (
     mass_marginal_grid,
     mass_read_cells,
     noisy_step_log_likelihoods,
-    with_mass_axes,
-    with_mass_prior,
 )
 from flatland_ppl.gspi.labels import label_probs
 from flatland_ppl.gspi.model_file import ModelFile
@@ -118,15 +116,9 @@ SOCIAL_BLOCK = (0, 2, 3, 5)
 GIBBS_BLOCKS = AGENT_BLOCKS + (SOCIAL_BLOCK,)
 
 
-def gibbs_blocks(n_noise: int, masses: bool) -> tuple[tuple[int, ...], ...]:
-    """GIBBS_BLOCKS, then the noise levels jointly (axes 6 .. 5 + n_noise); with mass factors (the two axes after
-    them) each agent's mass joins its own block (a strength and a mass the motion confounds move together), and
-    a last block draws both masses."""
-    noise = (tuple(range(6, 6 + n_noise)),) if n_noise else ()
-    if not masses:
-        return GIBBS_BLOCKS + noise
-    m_i, m_j = 6 + n_noise, 7 + n_noise
-    return (AGENT_BLOCKS[0] + (m_i,), AGENT_BLOCKS[1] + (m_j,), SOCIAL_BLOCK) + noise + ((m_i, m_j),)
+def gibbs_blocks(n_noise: int) -> tuple[tuple[int, ...], ...]:
+    """GIBBS_BLOCKS, then the noise levels jointly (axes 6 .. 5 + n_noise)."""
+    return GIBBS_BLOCKS + ((tuple(range(6, 6 + n_noise)),) if n_noise else ())
 
 
 DEAD_PENALTY = 1000.0  # nats below the step's best log L_t given to a pruned hypothesis
@@ -222,10 +214,11 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
         raise SettingsError(f"{mf.path}: online SMC reads grid model files (STRENGTHS); continuous strengths "
                             "are sampled by flatland_ppl.gspi.continuous")
     agents = scene.agent_indices
-    core_log_prior = prior_grid(prepared)
+    log_prior = prior_grid(prepared)
+    # with MASS_FACTORS the masses are summed out exactly (Rao-Blackwellised): the particles hold (H, noise
+    # levels), and the filter keeps the steps' summed log-likelihood at the tables' strength levels, whose mass
+    # mixture (contraction.mass_marginal_grid) is the target's likelihood; a step's increment is its change
     shifts = mf.mass_shifts if mf.mass_factors else ()
-    # with MASS_FACTORS each particle also holds both agents' mass factors (two trailing axes: with_mass_axes)
-    log_prior = with_mass_prior(core_log_prior, mf.mass_prior) if shifts else core_log_prior
     alphas = mf.alphas
     types = prepared.goal_types
     objective_index = objective_indices(scene, objective_lists(scene, types), types)
@@ -237,21 +230,28 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
 
     noise_grids, state_dims = prepared.noise_grids, prepared.state_dims
     velocity_weight = table_settings.velocity_weight
-    blocks = gibbs_blocks(len(noise_grids), bool(shifts))
+    blocks = gibbs_blocks(len(noise_grids))
 
     def needed(alive):
-        if shifts:
-            core = mass_read_cells(alive, shifts)
+        if shifts:  # an alive H reads its cells at every pair of mass factors
+            n = len(shifts)
+            core = mass_read_cells(np.broadcast_to(alive[..., None, None], alive.shape + (n, n)), shifts)
         else:
             core = alive.any(axis=tuple(range(6, alive.ndim))) if alive.ndim > 6 else alive
         return needed_entries(core, *objective_index, alphas, observer.own_weight_when_social, n_objectives)
 
     with jax.enable_x64(True):
         @jax.jit
-        def contract(tables, alive):
+        def contract(tables, alive, summed, marginal):
+            """(the step's masked log-likelihood increment, the steps' summed log-likelihood, its mass mixture)."""
             step = noisy_step_log_likelihoods(tables, alphas, observer, noise_grids, state_dims=state_dims,
                                               velocity_weight=velocity_weight)[0]
-            return masked_step_log_likelihood(with_mass_axes(step, shifts) if shifts else step, alive)
+            if not shifts:
+                return masked_step_log_likelihood(step, alive), summed, marginal
+            summed = summed + step
+            mixed = mass_marginal_grid(summed, shifts, mf.mass_prior)
+            increment = jnp.where(jnp.isneginf(marginal), 0.0, mixed - marginal)  # ruled out before: stays so
+            return masked_step_log_likelihood(increment, alive), summed, mixed
 
         workers = max(1, execution.workers or os.cpu_count() or 1)
         lookahead = max(1, settings.lookahead or 2 * workers)
@@ -296,8 +296,9 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                                                 np.zeros((N_ACTIONS, N_ACTIONS, F, F, n, 2)),
                                                 np.zeros((N_ACTIONS, N_ACTIONS, F, F, m), np.int64),
                                                 np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(m, np.int64))))
-            jax.block_until_ready(smc.step(jax.random.PRNGKey(0), state, contract(dummy, jnp.asarray(alive)),
-                                           **step_kw))
+            summed = marginal = jnp.zeros(log_prior.shape, dtype=jnp.float64)  # no step yet: log 1
+            jax.block_until_ready(smc.step(jax.random.PRNGKey(0), state,
+                                           contract(dummy, jnp.asarray(alive), summed, marginal)[0], **step_kw))
             started = time.perf_counter()  # the wall time counts from the first frame read
             stream = pool.imap(transition_tables, jobs()) if pool else map(transition_tables, jobs())
             for r in stream:
@@ -310,14 +311,13 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                     tables.update(prediction_arrays(r[6]))
                 key, sub = jax.random.split(key)
                 alive_fraction.append(float(alive.mean()))
-                state, info = smc.step(sub, state, contract(tables, jnp.asarray(alive)), **step_kw)
+                increment, summed, marginal = contract(tables, jnp.asarray(alive), summed, marginal)
+                state, info = smc.step(sub, state, increment, **step_kw)
                 if pruning:
                     alive = prune(alive, np.asarray(state.log_target), prune_margin)
                     latest["needed"] = needed(alive)
                 slots.release()
                 post = smc.particle_posterior(state)
-                if shifts:  # the masses summed out: the posterior over H
-                    post = post.sum(axis=(-2, -1))
                 for name, value in (("posteriors", post), ("log_evidence", state.log_evidence), ("ess", info.ess),
                                     ("resampled", info.resampled), ("move_rate", info.move_rate)):
                     out[name].append(value)
@@ -340,7 +340,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                                                                 for f in Frames._fields)),
                     actions=np.zeros((len(received) // params.frames_per_decision, len(agents)), dtype=np.int64),
                     ground_truth=ground_truth, metadata={"name": "online", "created_by": "flatland infer --method smc"})
-    result = OnlineRun(prepared, run, tables, stim, core_log_prior, (tables.steps + 1) * params.decision_seconds,
+    result = OnlineRun(prepared, run, tables, stim, log_prior, (tables.steps + 1) * params.decision_seconds,
                        np.array(step_seconds), np.array(filter_seconds), time.perf_counter() - started,
                        tuple(r[7] for r in results), np.array(alive_fraction), started - warming, settings,
                        stack_predictions(results))

@@ -271,8 +271,8 @@ def from_exact(run: ExactRun, summary, *, draws: int, seed: int, stimulus: Stimu
 
 
 def _mass_read(cells: tuple, shifts, n_levels: int) -> tuple:
-    """The grid cells that particles (H, *levels, m_i, m_j) read: H at each agent's strength level moved by its mass
-    factor's shift (``contraction.with_mass_axes``), the mass cells dropped."""
+    """The grid cells that hypotheses (H, *levels, m_i, m_j) read: H at each agent's strength level moved by its mass
+    factor's shift (clipped), the mass cells dropped."""
     shifts = np.asarray(shifts)
     out = list(cells[:-2])
     out[1] = np.clip(np.asarray(cells[1]) + shifts[np.asarray(cells[-2])], 0, n_levels - 1)
@@ -294,11 +294,11 @@ def from_online(run: OnlineRun, summary, offline: ExactRun | None = None, exact_
     n = weighted_draw_count(log_w)
     idx = resample(jax.random.PRNGKey(seed), np.exp(log_w - np.logaddexp.reduce(log_w)), n)
     cells = tuple(particles[idx, s] for s in range(particles.shape[1]))
-    if prepared.model.mass_factors:  # the particle's mass factors: its strengths read at the levels they move to
-        cells, read = cells[:-2], _mass_read(cells, prepared.model.mass_shifts, len(prepared.model.strengths))
-    else:
-        read = cells
-    step_ll = None if offline is None else offline.step_log_likelihoods[(slice(None), *read)].T
+    step_ll = None
+    if offline is not None:  # with MASS_FACTORS (summed out by the filter) each draw's masses drawn given H
+        read = (_with_masses(offline.step_log_likelihoods, cells, prepared.model, np.random.default_rng(seed))
+                if prepared.model.mass_factors else cells)
+        step_ll = offline.step_log_likelihoods[(slice(None), *read)].T
     smc, steps = run.smc, run.tables.steps
     stats = xr.Dataset(
         {"log_weight": (("particle",), log_w),

@@ -171,7 +171,7 @@ def test_a_bad_mass_declaration_is_one_line_naming_it(tmp_path, body, message):
 
 
 def test_the_cells_a_mass_hypothesis_reads_are_its_strengths_moved_by_its_shifts():
-    from flatland_ppl.gspi.contraction import mass_read_cells, with_mass_axes
+    from flatland_ppl.gspi.contraction import mass_read_cells
 
     rng = np.random.default_rng(2)
     alive = rng.random((2, 3, 3, 2, 3, 3, 2, 3, 3)) < 0.05  # (H, one noise axis, m_i, m_j)
@@ -179,17 +179,11 @@ def test_the_cells_a_mass_hypothesis_reads_are_its_strengths_moved_by_its_shifts
     for g0, f0, a0, g1, f1, a1, n, m0, m1 in zip(*np.nonzero(alive)):
         by_hand[g0, min(max(f0 + SHIFT[m0], 0), 2), a0, g1, min(max(f1 + SHIFT[m1], 0), 2), a1] = True
     np.testing.assert_array_equal(mass_read_cells(alive, SHIFT), by_hand)
-    grid = jnp.asarray(rng.normal(size=(2, 3, 3, 2, 3, 3, 2)))
-    extended = np.asarray(with_mass_axes(grid, SHIFT))
-    for m0, m1 in itertools.product(range(3), range(3)):
-        for f0, f1 in itertools.product(range(3), range(3)):
-            np.testing.assert_array_equal(extended[:, f0, :, :, f1, :, :, m0, m1],
-                                          np.asarray(grid)[:, min(max(f0 + SHIFT[m0], 0), 2), :, :,
-                                                           min(max(f1 + SHIFT[m1], 0), 2)])
 
 
-def test_online_smc_keeps_the_masses_in_its_particles_and_agrees_with_enumeration(mass_model, tiny_stimulus_path):
-    """Online SMC with MASS_FACTORS (20000 particles over (H, noise, m_i, m_j)): each step's particle marginals
+def test_online_smc_sums_the_masses_out_and_agrees_with_enumeration(mass_model, tiny_stimulus_path):
+    """Online SMC with MASS_FACTORS (20000 particles over (H, noise), the masses summed out exactly): each step's
+    particle marginals
     within 0.03 of the exact filtered posterior with the masses summed out, the log evidence within 0.35 (the
     tolerances of the default model's test in test_online.py), and the offline answer equal to enumeration's."""
     import jax
@@ -200,7 +194,7 @@ def test_online_smc_keeps_the_masses_in_its_particles_and_agrees_with_enumeratio
     from flatland_ppl.results.summary import _filtered_core_posteriors
     from flatland_ppl.settings import Execution, SearchBudget
 
-    assert gibbs_blocks(5, True) == ((0, 1, 2, 11), (3, 4, 5, 12), (0, 2, 3, 5), (6, 7, 8, 9, 10), (11, 12))
+    assert gibbs_blocks(5) == ((0, 1, 2), (3, 4, 5), (0, 2, 3, 5), (6, 7, 8, 9, 10))
     budget, one = SearchBudget(simulations=6, depth=2), Execution(workers=1, progress=False)
     stim = load_stimulus(tiny_stimulus_path)
     run = run_online(stim.scene, stim.params, stimulus_frames(stim), mass_model, rng_key=jax.random.PRNGKey(0),
