@@ -183,6 +183,9 @@ def noise_combinations(observer: Observer, noise_grids: dict[str, tuple[float, .
     return out
 
 
+PAIR_BATCH_CELLS = 2 ** 21
+
+
 def _lapse_free_parts(kernel: jnp.ndarray, b_i: jnp.ndarray, b_j: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
     """The parts of Eq. 5's bilinear sum_ab A_i(a) K(a, b) A_j(b) that do not depend on the lapse.
 
@@ -240,7 +243,12 @@ def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer,
                                   + (lapse / n_actions) ** 2 * total) + shift[p][:, None, None, None, None, None, None]
                           for lapse in levels["lapse"]])  # (L, T, X, Y, g, k, h, l)
 
-    out = jax.lax.map(one, (physics_index, action_index))  # (C, L, T, X, Y, g, k, h, l)
+    # the pairs in batches of as many as keep the largest intermediate (T, X, Y, g, k, h, b) under
+    # PAIR_BATCH_CELLS: one batch of all 32 for the online filter's single step (9 ms, against 16 ms in a loop),
+    # one pair at a time for a whole stimulus (batching it was no faster, and its memory grows with T)
+    per_pair = int(np.prod(b_i.shape[1:-1])) * int(kernel.shape[3]) * n_actions
+    batch = int(max(1, min(len(pairs[0]), PAIR_BATCH_CELLS // per_pair)))
+    out = jax.lax.map(one, (physics_index, action_index), batch_size=batch)  # (C, L, T, X, Y, g, k, h, l)
     out = out.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:])
     out = jnp.transpose(out, (5, 8, 6, 9, 10, 7, 11, 0, 1, 4, 2, 3))  # (T, g, X, k, h, Y, l, beta, tau, L, tau_o, s)
     return out.reshape(out.shape[:7] + tuple(len(v) for _, v in noise_grids))
@@ -348,7 +356,8 @@ class GSPILikelihood:
     def grid(self) -> jnp.ndarray:
         if self._grid is None:
             if self.noise_grids:
-                self._grid = jnp.sum(self.step_log_likelihoods(), axis=0)
+                steps = self.step_log_likelihoods()  # summed as rows: XLA is slow on the short trailing axes
+                self._grid = jnp.sum(steps.reshape(steps.shape[0], -1), axis=0).reshape(steps.shape[1:])
             else:
                 self._grid = log_likelihood_grid(self.tables(), self.alphas, self.observer, state_dims=self.state_dims,
                                                  velocity_weight=self.velocity_weight)
@@ -383,48 +392,62 @@ class GSPILikelihood:
         return self._mass_grid
 
 
-def _mass_shifted(grid, shifts: Sequence[int], xp=jnp):
-    """(k_i, k_j, grid read at each agent's strength level moved by shifts[k_i], shifts[k_j], clipped) for every
-    pair of mass factors: the two strength axes re-indexed by a small vector (``take``), not a gather through
-    full-size index arrays; ``xp`` is numpy or jax.numpy."""
-    top = grid.shape[1] - 1
-    levels = np.arange(top + 1)
-    for k_i, s_i in enumerate(shifts):
-        moved_i = xp.take(grid, np.clip(levels + s_i, 0, top), axis=1)
-        for k_j, s_j in enumerate(shifts):
-            yield k_i, k_j, xp.take(moved_i, np.clip(levels + s_j, 0, top), axis=4)
+def mass_mixing(n_levels: int, shifts: Sequence[int], prior: Sequence[float]) -> np.ndarray:
+    """(F, F) A[f, k] = sum of p(m) over the mass factors m whose shift moves strength level f to level k
+    (clipped to the grid): one agent's mass mixture as a matrix over its strength levels."""
+    mixing = np.zeros((n_levels, n_levels))
+    for shift, p in zip(shifts, prior):
+        for f in range(n_levels):
+            mixing[f, min(max(f + shift, 0), n_levels - 1)] += p
+    return mixing
+
+
+def _mass_slabs(grid, shifts: Sequence[int], prior: Sequence[float], combine, xp):
+    """``combine(terms)`` for every pair of strength levels (f_i, f_j), where ``terms`` are the (A_i[f_i, k_i]
+    A_j[f_j, k_j], grid at levels (k_i, k_j)) with a non-zero weight (``mass_mixing``), the grid seen as
+    (G, F, K G, F, rest): each level pair is a slab with a long last axis, so that the elementwise work runs
+    over contiguous rows (on (G, F, K, G, F, K, noise levels) itself XLA's loops over the short trailing axes
+    took 4-5x as long). Returns the results in the grid's shape."""
+    shape = grid.shape
+    n = shape[1]
+    view = grid.reshape(shape[0], n, shape[2] * shape[3], n, -1)
+    mixing = mass_mixing(n, shifts, prior)
+    rows = []
+    for f_i in range(n):
+        row = []
+        for f_j in range(n):
+            row.append(combine([(mixing[f_i, k_i] * mixing[f_j, k_j], view[:, k_i, :, k_j])
+                                for k_i in range(n) for k_j in range(n) if mixing[f_i, k_i] * mixing[f_j, k_j] > 0]))
+        rows.append(xp.stack(row, axis=2))
+    return xp.stack(rows, axis=1).reshape(shape)
 
 
 def mass_marginal_grid(grid, shifts: Sequence[int], prior: Sequence[float]):
     """log sum_{m_i, m_j} p(m_i) p(m_j) grid[g_i, f_i + s(m_i), alpha_i, g_j, f_j + s(m_j), alpha_j, *levels] at
     every hypothesis, the strength levels clipped to the grid: each agent's mass factor summed out
-    (``ModelFile.mass_shifts``); the same shape as ``grid``. A numpy grid is summed in numpy (once per
-    run, eagerly: no JAX operation to compile), a JAX one (traced in the timeline's scan) in JAX."""
-    if isinstance(grid, np.ndarray):
-        with np.errstate(divide="ignore"):  # a mass factor of prior 0: log 0
-            log_p = np.log(np.asarray(prior, dtype=grid.dtype))
-        terms = [moved + (log_p[k_i] + log_p[k_j]) for k_i, k_j, moved in _mass_shifted(grid, shifts, np)]
-        return np.logaddexp.reduce(np.stack(terms), axis=0)
-    with np.errstate(divide="ignore"):
-        log_p = np.log(np.asarray(prior, dtype=np.float64))
-    # the largest term factored out by an elementwise maximum: XLA fuses the whole sum into one pass, where a
-    # logsumexp over the stacked terms took 2x as long (and the two agents' mixtures in turn, 1.7x)
-    terms = [moved + (log_p[k_i] + log_p[k_j]) for k_i, k_j, moved in _mass_shifted(grid, shifts)]
-    largest = terms[0]
-    for term in terms[1:]:
-        largest = jnp.maximum(largest, term)
-    safe = jnp.where(jnp.isfinite(largest), largest, 0.0)  # every term -inf: the sum is 0, its log -inf
-    return jnp.log(sum(jnp.exp(term - safe) for term in terms)) + safe
+    (``ModelFile.mass_shifts``); the same shape as ``grid``. A numpy grid is summed in numpy (eagerly: no JAX
+    operation to compile), a JAX one (traced in a jitted function) in JAX. The largest term of each sum is
+    factored out by an elementwise maximum (one fused pass in XLA, where a logsumexp over stacked terms took
+    twice as long)."""
+    xp = np if isinstance(grid, np.ndarray) else jnp
+
+    def log_sum(terms):
+        logs = [slab + np.log(weight) for weight, slab in terms]
+        largest = logs[0]
+        for term in logs[1:]:
+            largest = xp.maximum(largest, term)
+        safe = xp.where(xp.isfinite(largest), largest, 0.0)  # every term -inf: the sum is 0, its log -inf
+        return xp.log(sum(xp.exp(term - safe) for term in logs)) + safe
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _mass_slabs(grid, shifts, prior, log_sum, xp)
 
 
-def mass_mixture(weights: jnp.ndarray, shifts: Sequence[int], prior: Sequence[float]) -> jnp.ndarray:
+def mass_mixture(weights, shifts: Sequence[int], prior: Sequence[float]):
     """``mass_marginal_grid`` in linear space: sum_m p(m_i) p(m_j) weights[.., f_i + s(m_i), .., f_j + s(m_j), ..]
     for non-negative ``weights`` (likelihoods scaled by one constant): no exponential per mass pair."""
-    p = jnp.asarray(prior, dtype=weights.dtype)
-    out = jnp.zeros_like(weights)
-    for k_i, k_j, moved in _mass_shifted(weights, shifts):
-        out = out + (p[k_i] * p[k_j]) * moved
-    return out
+    xp = np if isinstance(weights, np.ndarray) else jnp
+    return _mass_slabs(weights, shifts, prior, lambda terms: sum(w * slab for w, slab in terms), xp)
 
 
 def mass_read_cells(alive: np.ndarray, shifts: Sequence[int]) -> np.ndarray:

@@ -126,8 +126,10 @@ DEAD_PENALTY = 1000.0  # nats below the step's best log L_t given to a pruned hy
 
 def masked_step_log_likelihood(step_log_likelihood: jnp.ndarray, alive: jnp.ndarray) -> jnp.ndarray:
     """log L_t(H) with every pruned hypothesis set DEAD_PENALTY nats below the step's best alive one."""
+    shape = step_log_likelihood.shape  # as one row: XLA's loops over the grid's short trailing axes are slow
+    step_log_likelihood, alive = step_log_likelihood.reshape(-1), jnp.asarray(alive).reshape(-1)
     best = jnp.max(jnp.where(alive, step_log_likelihood, -jnp.inf))
-    return jnp.where(alive, step_log_likelihood, best - DEAD_PENALTY)
+    return jnp.where(alive, step_log_likelihood, best - DEAD_PENALTY).reshape(shape)
 
 
 def prune(alive: np.ndarray, log_target: np.ndarray, margin: float) -> np.ndarray:
@@ -248,10 +250,10 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                                               velocity_weight=velocity_weight)[0]
             if not shifts:
                 return masked_step_log_likelihood(step, alive), summed, marginal
-            summed = summed + step
-            mixed = mass_marginal_grid(summed, shifts, mf.mass_prior)
+            summed = summed + step.reshape(-1)  # summed and marginal as rows: see masked_step_log_likelihood
+            mixed = mass_marginal_grid(summed.reshape(step.shape), shifts, mf.mass_prior).reshape(-1)
             increment = jnp.where(jnp.isneginf(marginal), 0.0, mixed - marginal)  # ruled out before: stays so
-            return masked_step_log_likelihood(increment, alive), summed, mixed
+            return masked_step_log_likelihood(increment.reshape(step.shape), alive), summed, mixed
 
         workers = max(1, execution.workers or os.cpu_count() or 1)
         lookahead = max(1, settings.lookahead or 2 * workers)
@@ -296,7 +298,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                                                 np.zeros((N_ACTIONS, N_ACTIONS, F, F, n, 2)),
                                                 np.zeros((N_ACTIONS, N_ACTIONS, F, F, m), np.int64),
                                                 np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(m, np.int64))))
-            summed = marginal = jnp.zeros(log_prior.shape, dtype=jnp.float64)  # no step yet: log 1
+            summed = marginal = jnp.zeros(log_prior.size, dtype=jnp.float64)  # no step yet: log 1
             jax.block_until_ready(smc.step(jax.random.PRNGKey(0), state,
                                            contract(dummy, jnp.asarray(alive), summed, marginal)[0], **step_kw))
             started = time.perf_counter()  # the wall time counts from the first frame read

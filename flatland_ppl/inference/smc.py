@@ -68,26 +68,41 @@ def _gather(grid: jnp.ndarray, particles: jnp.ndarray) -> jnp.ndarray:
     return grid[tuple(particles.T)]
 
 
+def categorical(rng_key: jax.Array, logits: jnp.ndarray) -> jnp.ndarray:
+    """One draw per row of ``logits`` (N, B) from its softmax, by the inverse CDF with one uniform per row
+    (``jax.random.categorical`` draws a Gumbel per entry: 5x as long for the Gibbs blocks' 1000 x 900)."""
+    top = jnp.max(logits, axis=1, keepdims=True)
+    weights = jnp.exp(logits - jnp.where(jnp.isfinite(top), top, 0.0))
+    cdf = jnp.cumsum(weights, axis=1)
+    total = cdf[:, -1:]
+    u = jax.random.uniform(rng_key, total.shape, dtype=cdf.dtype) * total
+    below = jnp.sum(cdf <= u, axis=1)  # the first entry whose CDF exceeds u (a zero weight is never it)
+    last = jnp.argmax(cdf >= total, axis=1)  # the last entry of non-zero weight: u rounded up to the total
+    return jnp.minimum(below, last)
+
+
 def gibbs_sweep(rng_key: jax.Array, particles: jnp.ndarray, log_target: jnp.ndarray,
                 blocks: tuple[tuple[int, ...], ...] | None = None) -> jnp.ndarray:
     """One systematic-scan (block) Gibbs sweep: each block of sites drawn jointly from its exact full
-    conditional under ``log_target`` given the other sites (default: every site its own block)."""
-    n_sites = log_target.ndim
+    conditional under ``log_target`` given the other sites (default: every site its own block). A particle's
+    conditional is read from the flattened grid at its cell's offset plus the block's offsets (one gather of
+    N x block entries)."""
+    shape = log_target.shape
+    n_sites = len(shape)
     blocks = blocks or tuple((s,) for s in range(n_sites))
+    strides = np.array([int(np.prod(shape[k + 1:], dtype=np.int64)) for k in range(n_sites)], dtype=np.int64)
+    index_type = jnp.int32 if log_target.size < 2 ** 31 else jnp.int64
+    flat_target = log_target.reshape(-1)
     keys = jax.random.split(rng_key, len(blocks))
     for key, block in zip(keys, blocks):
-        sizes = tuple(log_target.shape[s] for s in block)
-        index = []
-        for k in range(n_sites):
-            if k in block:
-                shape = [1] * (1 + len(block))
-                shape[1 + block.index(k)] = log_target.shape[k]
-                index.append(jnp.arange(log_target.shape[k]).reshape(shape))
-            else:
-                index.append(particles[:, k].reshape((-1,) + (1,) * len(block)))
-        logits = jnp.broadcast_to(log_target[tuple(index)], (particles.shape[0],) + sizes)
-        logits = logits.reshape(particles.shape[0], -1)  # (N, prod(sizes))
-        flat = jax.random.categorical(key, logits, axis=-1)
+        sizes = tuple(shape[s] for s in block)
+        others = [k for k in range(n_sites) if k not in block]
+        base = sum((particles[:, k].astype(index_type) * int(strides[k]) for k in others),
+                   jnp.zeros(particles.shape[0], dtype=index_type))
+        values = np.meshgrid(*(np.arange(n) for n in sizes), indexing="ij")
+        offsets = sum(v.ravel() * strides[s] for v, s in zip(values, block))
+        logits = flat_target[base[:, None] + jnp.asarray(offsets, dtype=index_type)[None]]
+        flat = categorical(key, logits)  # (N,) index into the block's prod(sizes) values
         for s, value in zip(block, jnp.unravel_index(flat, sizes)):
             particles = particles.at[:, s].set(value.astype(jnp.int32))
     return particles
@@ -105,7 +120,8 @@ def step(rng_key: jax.Array, state: SMCState, step_log_likelihood: jnp.ndarray, 
     unnormalised = state.log_weights + increment
     log_z = logsumexp(unnormalised)
     log_weights = unnormalised - log_z
-    log_target = state.log_target + step_log_likelihood
+    # added as one row: XLA's loops over a grid's short trailing axes are several times slower
+    log_target = (state.log_target.reshape(-1) + step_log_likelihood.reshape(-1)).reshape(state.log_target.shape)
     ess = blackjax_ess(log_weights)
     resample_key, move_key = jax.random.split(rng_key)
 

@@ -101,29 +101,36 @@ def _filtered_core_posteriors(log_prior: np.ndarray, step_ll: np.ndarray, masses
 
     from flatland_ppl.gspi.contraction import mass_marginal_grid, mass_mixture
 
-    noise_axes = tuple(range(6, log_prior.ndim))
+    core_shape, grid_shape = log_prior.shape[:6], log_prior.shape
+    n_core = int(np.prod(core_shape))
     separate = _separate_noise_prior(log_prior) if masses else None
     with jax.enable_x64(True):
+        # the grid as (core hypotheses, noise levels): the elementwise work runs over rows of all the noise
+        # levels (on the grid's own short trailing axes XLA's loops took several times as long)
         @jax.jit
         def core(prior, steps):
+            prior = prior.reshape(n_core, -1)
+            steps = steps.reshape(steps.shape[0], n_core, -1)
+
             def step(cumulative, ll):  # cumulative: log prior + the steps so far
                 cumulative = cumulative + ll
                 p = jnp.exp(cumulative - logsumexp(cumulative))
-                return cumulative, p.sum(axis=noise_axes)
+                return cumulative, p.sum(axis=1).reshape(core_shape)
 
             def in_logs(cumulative):  # the mass mixture in log space, on the whole grid
-                joint = prior + mass_marginal_grid(cumulative, *masses)
-                return jnp.exp(joint - logsumexp(joint)).sum(axis=noise_axes)
+                joint = prior + mass_marginal_grid(cumulative.reshape(grid_shape), *masses).reshape(n_core, -1)
+                return jnp.exp(joint - logsumexp(joint)).sum(axis=1).reshape(core_shape)
 
             def mass_step(cumulative, ll):  # cumulative: the steps so far, at the tables' strength levels
                 cumulative = cumulative + ll  # the mass mixture in linear space, scaled by the largest terms
                 weights = jnp.exp(cumulative - cumulative.max())
                 if separate is None:
-                    p = (jnp.exp(prior - prior.max()) * mass_mixture(weights, *masses)).sum(axis=noise_axes)
+                    mixed = mass_mixture(weights.reshape(grid_shape), *masses).reshape(n_core, -1)
+                    p = (jnp.exp(prior - prior.max()) * mixed).sum(axis=1).reshape(core_shape)
                 else:  # p(H, noise) = p(H) p(noise): the noise summed out first, the masses mixed on the core grid
                     core_prior, noise_prior = separate
-                    summed = jnp.tensordot(weights, jnp.exp(noise_prior - noise_prior.max()), axes=len(noise_axes))
-                    p = jnp.exp(core_prior - core_prior.max()) * mass_mixture(summed, *masses)
+                    summed = weights @ jnp.exp(noise_prior - noise_prior.max()).reshape(-1)
+                    p = jnp.exp(core_prior - core_prior.max()) * mass_mixture(summed.reshape(core_shape), *masses)
                 total = p.sum()  # 0 only when every allowed hypothesis is far below the largest term: then in logs
                 return cumulative, jax.lax.cond(total > 1e-250, lambda: p / total, lambda: in_logs(cumulative))
 

@@ -134,3 +134,17 @@ def test_resampling_follows_the_effective_sample_size_against_the_threshold():
     for threshold, resampled in ((0.8, False), (0.85, True)):
         _, info = smc.step(jax.random.PRNGKey(0), state_of_four_particles(), step_ll, ess_threshold=threshold)
         assert bool(info.resampled) == resampled, threshold
+
+
+def test_categorical_draws_each_entry_at_its_softmax_probability():
+    """The inverse-CDF draw of the Gibbs moves: frequencies of 200,000 draws within 5 standard errors of the
+    softmax, never an entry of probability 0 (-inf), and a row whose weight is all on its last entry."""
+    logits = jnp.asarray([[0.0, -jnp.inf, np.log(3.0), -1.0, -jnp.inf],
+                          [-jnp.inf, -jnp.inf, -jnp.inf, -jnp.inf, 5.0],
+                          [-800.0, -801.0, -jnp.inf, -799.0, -jnp.inf]])  # far below 0: scaled by the row's max
+    n = 200_000
+    draws = np.asarray(jax.vmap(lambda k: smc.categorical(k, logits))(jax.random.split(jax.random.PRNGKey(3), n)))
+    for row, probs in enumerate(np.asarray(jax.nn.softmax(logits, axis=1))):
+        freq = np.bincount(draws[:, row], minlength=5) / n
+        assert (freq[probs == 0] == 0).all()
+        assert np.all(np.abs(freq - probs) <= 5 * np.sqrt(probs * (1 - probs) / n) + 1e-12), (row, freq, probs)
