@@ -192,13 +192,14 @@ def _lapse_free_parts(kernel: jnp.ndarray, b_i: jnp.ndarray, b_j: jnp.ndarray) -
     With lapse lambda over n actions each agent's action probabilities are A = (1 - lambda) B + lambda / n (B:
     without lapse), so the sum is (1 - lambda)^2 B_i K B_j + (1 - lambda) lambda / n (B_i K 1 + 1 K B_j)
     + (lambda / n)^2 1 K 1: one full contraction serves every lapse. ``kernel`` (T, a, b, X, Y), ``b_i``
-    (T, X, g, k, h, a), ``b_j`` (T, Y, h, l, g, b); returns (B_i K B_j (T, X, Y, g, k, h, l), B_i K 1
-    (T, X, Y, g, k, h, 1), 1 K B_j (T, X, Y, g, 1, h, l), 1 K 1 (T, X, Y, 1, 1, 1, 1))."""
+    (T, X, g, k, h, a), ``b_j`` (T, Y, h, l, g, b); returns, in GSPI's hypothesis order (T, g, X, k, h, Y, l),
+    B_i K B_j, B_i K 1 (l of size 1), 1 K B_j (k of size 1) and 1 K 1 (T, 1, X, 1, 1, Y, 1)."""
     m = jnp.einsum("tabxy,txgkha->txygkhb", kernel, b_i)
-    full = jnp.einsum("txygkhb,tyhlgb->txygkhl", m, b_j)
-    row = jnp.sum(m, axis=-1)[..., None]
-    col = jnp.einsum("tabxy,tyhlgb->txyghl", kernel, b_j)[:, :, :, :, None]
-    return full, row, col, jnp.sum(kernel, axis=(1, 2))[:, :, :, None, None, None, None]
+    full = jnp.einsum("txygkhb,tyhlgb->tgxkhyl", m, b_j)
+    row = jnp.transpose(jnp.sum(m, axis=-1), (0, 3, 1, 4, 5, 2))[..., None]
+    col = jnp.einsum("tabxy,tyhlgb->tgxhyl", kernel, b_j)[:, :, :, None]
+    total = jnp.sum(kernel, axis=(1, 2))[:, None, :, None, None, :, None]
+    return full, row, col, total
 
 
 def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer, noise_grids: tuple,
@@ -235,22 +236,28 @@ def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer,
     physics_index = jnp.asarray(pairs[0] * n_scale + pairs[3])
     action_index = jnp.asarray(pairs[1] * n_tau_o + pairs[2])
 
-    def one(index):
+    def one(index):  # the likelihood, scaled by exp(-shift), at each lapse: (L, T, g, X, k, h, Y, l)
         p, q = index
         full, row, col, total = _lapse_free_parts(kernel[p], b_i[q], b_j[q])
         cross = row + col
-        return jnp.stack([jnp.log((1.0 - lapse) ** 2 * full + (1.0 - lapse) * lapse / n_actions * cross
-                                  + (lapse / n_actions) ** 2 * total) + shift[p][:, None, None, None, None, None, None]
-                          for lapse in levels["lapse"]])  # (L, T, X, Y, g, k, h, l)
+        return jnp.stack([(1.0 - lapse) ** 2 * full + (1.0 - lapse) * lapse / n_actions * cross
+                          + (lapse / n_actions) ** 2 * total for lapse in levels["lapse"]])
 
     # the pairs in batches of as many as keep the largest intermediate (T, X, Y, g, k, h, b) under
     # PAIR_BATCH_CELLS: one batch of all 32 for the online filter's single step (9 ms, against 16 ms in a loop),
     # one pair at a time for a whole stimulus (batching it was no faster, and its memory grows with T)
-    per_pair = int(np.prod(b_i.shape[1:-1])) * int(kernel.shape[3]) * n_actions
+    per_pair = int(np.prod(b_i.shape[1:-1])) * int(kernel.shape[-1]) * n_actions
     batch = int(max(1, min(len(pairs[0]), PAIR_BATCH_CELLS // per_pair)))
-    out = jax.lax.map(one, (physics_index, action_index), batch_size=batch)  # (C, L, T, X, Y, g, k, h, l)
+    out = jax.lax.map(one, (physics_index, action_index), batch_size=batch)  # (C, L, T, g, X, k, h, Y, l)
     out = out.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:])
-    out = jnp.transpose(out, (5, 8, 6, 9, 10, 7, 11, 0, 1, 4, 2, 3))  # (T, g, X, k, h, Y, l, beta, tau, L, tau_o, s)
+    out = jnp.transpose(out, (5, 6, 7, 8, 9, 10, 11, 0, 1, 4, 2, 3))  # (T, g, X, k, h, Y, l, beta, tau, L, tau_o, s)
+    # the log, and the kernel's shift added back, once on the result seen as (T, hypotheses, noise levels): in
+    # the pairs' own (T, X, Y, g, k, h, l) the short trailing axes made it 0.24 s slower for the demo
+    n_lapse, n_steps = len(levels["lapse"]), out.shape[0]
+    shifts = jnp.broadcast_to(shift.reshape(n_beta, 1, 1, 1, n_scale, n_steps),
+                              (n_beta, n_tau, n_lapse, n_tau_o, n_scale, n_steps))
+    shifts = jnp.moveaxis(shifts, -1, 0).reshape(n_steps, 1, -1)
+    out = (jnp.log(out.reshape(n_steps, -1, shifts.shape[-1])) + shifts).reshape(out.shape)
     return out.reshape(out.shape[:7] + tuple(len(v) for _, v in noise_grids))
 
 

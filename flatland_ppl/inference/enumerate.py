@@ -21,6 +21,8 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+import numpyro
+from numpyro import distributions as dist
 from numpyro import handlers
 from numpyro.infer.util import log_density
 
@@ -105,7 +107,10 @@ def _joint(model, sites, args, kwargs, given: dict | None = None):
     for name, site in tr.items():
         if site["type"] != "sample":
             continue
-        lp = site["fn"].log_prob(site["value"])
+        if given and name in given:
+            lp = site["fn"].log_prob(site["value"])  # NumPyro sets a value outside the support to -inf
+        else:
+            lp = support_log_prob(site["fn"], site["value"])
         if site.get("scale") is not None:
             lp = lp * site["scale"]
         lp = np.asarray(lp, dtype=np.float64)
@@ -124,6 +129,27 @@ def _joint(model, sites, args, kwargs, given: dict | None = None):
         order = (0,) + tuple(k + 1 for k in order)
     joint = np.ascontiguousarray(np.transpose(joint, order))
     return joint, None if log_given is None else np.asarray(log_given, dtype=np.float64)
+
+
+def support_log_prob(fn, value) -> np.ndarray:
+    """``fn.log_prob(value)`` for values in ``fn``'s support (an enumerated site's own support), in numpy for
+    a Categorical: eager JAX compiles several small programs per site and shape (and NumPyro adds a support
+    check of its own), which was half of the default model file's trace (1.2 s -> 0.6 s); other distributions
+    through NumPyro, its support check left out (the distribution's parameters are checked when it is made)."""
+    if isinstance(fn, dist.CategoricalProbs):
+        probs = np.asarray(fn.probs, dtype=np.float64)
+        with np.errstate(divide="ignore"):
+            log_pmf = np.where(probs > 0, np.log(np.where(probs > 0, probs, 1.0)), -np.inf)  # as NumPyro does
+    elif isinstance(fn, dist.CategoricalLogits):
+        logits = np.asarray(fn.logits, dtype=np.float64)
+        log_pmf = logits - np.logaddexp.reduce(logits, axis=-1, keepdims=True)
+    else:
+        with numpyro.validation_enabled(False):
+            return np.asarray(fn.log_prob(value))
+    value = np.asarray(value)
+    batch = np.broadcast_shapes(value.shape, log_pmf.shape[:-1])
+    return np.take_along_axis(np.broadcast_to(log_pmf, batch + log_pmf.shape[-1:]),
+                              np.broadcast_to(value[..., None], batch + (1,)).astype(np.intp), axis=-1)[..., 0]
 
 
 def enumerate_given(model: Callable, given: dict, *args, **kwargs) -> ConditionalEnumeration:

@@ -91,3 +91,24 @@ def test_enumerate_given_names_the_enumerated_sites_and_their_supports():
     cond = enumerate_given(model, {"f": np.zeros(2)})
     assert cond.sites == ("z",)
     np.testing.assert_array_equal(cond.supports[0], [0, 1, 2])
+
+
+@pytest.mark.parametrize("make", [
+    lambda: dist.Categorical(probs=jnp.array([[0.2, 0.0, 0.8], [0.5, 0.25, 0.25]])[:, None, :]),  # a prob of 0
+    lambda: dist.Categorical(logits=jnp.array([3.0, -1.0, 0.5])),  # unnormalised logits
+    lambda: dist.Bernoulli(probs=jnp.array([0.3, 0.9])),  # through NumPyro
+    lambda: dist.DiscreteUniform(2, 5),
+])
+def test_support_log_prob_is_numpyros_log_prob_on_the_support(make):
+    """The numpy log density of the enumerated sites equals NumPyro's at every value of the support, placed
+    on its own axis and broadcast against the distribution's batch shape as ``_joint`` places it."""
+    from flatland_ppl.inference.enumerate import support_log_prob
+
+    fn = make()
+    support = np.asarray(fn.enumerate_support(expand=False)).reshape(-1)
+    value = support.reshape((-1,) + (1,) * (len(fn.batch_shape) + 1))
+    got = support_log_prob(fn, jnp.asarray(value))
+    want = np.asarray(fn.log_prob(jnp.asarray(value)))
+    assert got.shape == want.shape
+    np.testing.assert_array_equal(np.isneginf(got), np.isneginf(want))
+    np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=1e-14, atol=1e-14)
