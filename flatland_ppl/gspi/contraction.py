@@ -277,6 +277,13 @@ def noisy_step_log_likelihoods(tables: dict, alphas: Sequence[float], observer: 
     return _noise_jit(tables, tuple(float(a) for a in alphas), observer, ordered, state_dims, velocity_weight)
 
 
+@jax.jit
+def _sum_over_steps(steps: jnp.ndarray) -> jnp.ndarray:
+    """sum_t of (T, ...) as one jitted program, the grid seen as rows (XLA is slow on short trailing axes, and
+    an eager reshape copies the array)."""
+    return jnp.sum(steps.reshape(steps.shape[0], -1), axis=0).reshape(steps.shape[1:])
+
+
 def log_likelihood_grid(tables: dict, alphas: Sequence[float], observer: Observer = Observer(), *,
                         state_dims: int | None = None, velocity_weight: float | None = None) -> jnp.ndarray:
     """log P(trajectory | H) = sum_t log L_t(H) for every H, shape (G, F, K, G, F, K)."""
@@ -363,8 +370,7 @@ class GSPILikelihood:
     def grid(self) -> jnp.ndarray:
         if self._grid is None:
             if self.noise_grids:
-                steps = self.step_log_likelihoods()  # summed as rows: XLA is slow on the short trailing axes
-                self._grid = jnp.sum(steps.reshape(steps.shape[0], -1), axis=0).reshape(steps.shape[1:])
+                self._grid = _sum_over_steps(self.step_log_likelihoods())
             else:
                 self._grid = log_likelihood_grid(self.tables(), self.alphas, self.observer, state_dims=self.state_dims,
                                                  velocity_weight=self.velocity_weight)

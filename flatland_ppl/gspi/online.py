@@ -301,6 +301,7 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
             summed = marginal = jnp.zeros(log_prior.size, dtype=jnp.float64)  # no step yet: log 1
             jax.block_until_ready(smc.step(jax.random.PRNGKey(0), state,
                                            contract(dummy, jnp.asarray(alive), summed, marginal)[0], **step_kw))
+            alive_device = jnp.asarray(alive)
             started = time.perf_counter()  # the wall time counts from the first frame read
             stream = pool.imap(transition_tables, jobs()) if pool else map(transition_tables, jobs())
             for r in stream:
@@ -313,22 +314,24 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                     tables.update(prediction_arrays(r[6]))
                 key, sub = jax.random.split(key)
                 alive_fraction.append(float(alive.mean()))
-                increment, summed, marginal = contract(tables, jnp.asarray(alive), summed, marginal)
+                increment, summed, marginal = contract(tables, alive_device, summed, marginal)
                 state, info = smc.step(sub, state, increment, **step_kw)
                 if pruning:
                     alive = prune(alive, np.asarray(state.log_target), prune_margin)
+                    alive_device = jnp.asarray(alive)
                     latest["needed"] = needed(alive)
                 slots.release()
                 post = smc.particle_posterior(state)
                 for name, value in (("posteriors", post), ("log_evidence", state.log_evidence), ("ess", info.ess),
                                     ("resampled", info.resampled), ("move_rate", info.move_rate)):
                     out[name].append(value)
-                post = np.asarray(post)
+                jax.block_until_ready(post)
                 done = time.perf_counter()
                 filter_seconds.append(done - t0)
                 step_seconds.append(done - arrived[r[0]])
-                if on_step is not None:
-                    on_step(int(r[0]), (r[0] + 1) * params.decision_seconds, label_probs(post, alphas)[0], info)
+                if on_step is not None:  # the display's work is not the filter's
+                    on_step(int(r[0]), (r[0] + 1) * params.decision_seconds,
+                            label_probs(np.asarray(post), alphas)[0], info)
         finally:
             stopping.set()
             if pool is not None:
