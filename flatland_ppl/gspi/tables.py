@@ -26,7 +26,9 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import threading
 import time
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple, Sequence
@@ -411,6 +413,7 @@ def _compute(stim: Stimulus, settings: TableSettings, execution: Execution) -> t
         # tables kept with their predictions serve a request without them too (the same arrays, bit for bit)
         superset = Path(cache_dir) / f"tables_{tables_key(stim, replace(settings, keep_predictions=True))}.npz"
         for candidate in dict.fromkeys((path, superset)):
+            _wait_for_write(candidate)
             if not candidate.exists():
                 continue
             with np.load(candidate, allow_pickle=False) as data:
@@ -428,8 +431,35 @@ def _compute(stim: Stimulus, settings: TableSettings, execution: Execution) -> t
     if settings.keep_predictions:
         pred = Predictions(*(np.stack([r[6][k] for r in ordered]) for k in range(len(Predictions._fields))))
     if cache_dir is not None:
-        save_tables(path, tables, pred)
+        _save_in_background(path, tables, pred)
     return tables, pred
+
+
+_WRITING: dict[Path, threading.Thread] = {}
+
+
+def _save_in_background(path: Path, tables: Tables, predictions: Predictions | None) -> None:
+    """``save_tables`` in a thread, off the critical path: compressing the default's tables took 0.57 s,
+    while the contraction that follows runs in XLA's threads (zlib releases the GIL). The file appears whole
+    or not at all (``atomic_open``); the thread is not a daemon, so the interpreter finishes the write before
+    it exits, and a later read of the same file in this process waits for it (``_wait_for_write``). The cache
+    only saves time: a failed write is reported as a warning, and the tables are recomputed next time."""
+    def write():
+        try:
+            save_tables(path, tables, predictions)
+        except OSError as err:
+            warnings.warn(f"the likelihood tables could not be cached in {path}: {err}", RuntimeWarning,
+                          stacklevel=1)
+
+    thread = threading.Thread(target=write, name=f"save {path.name}")
+    _WRITING[Path(path)] = thread
+    thread.start()
+
+
+def _wait_for_write(path: Path) -> None:
+    thread = _WRITING.pop(Path(path), None)
+    if thread is not None:
+        thread.join()
 
 
 def run_step_jobs(jobs: list, *, workers: int | None, desc: str, progress: bool) -> dict[int, tuple]:

@@ -114,3 +114,20 @@ def test_a_latent_noise_level_cannot_be_fixed_by_an_override():
     with pytest.raises(ModelError, match="beta is a latent site of this model file"):
         prepare(default_scene(), None, observer={"beta": 5.0})
     assert prepare(default_scene(), None, observer={"own_weight_when_social": 0.5}).observer.own_weight_when_social == 0.5
+
+
+def test_the_table_cache_written_in_the_background_serves_the_next_run(small, tiny_stimulus, tmp_path, monkeypatch):
+    """The tables are saved in a thread while the contraction runs; a second run in the same process waits
+    for that write and reads the file instead of planning again, and reads the same tables."""
+    from flatland_ppl.gspi import tables as tables_module
+
+    execution = Execution(workers=1, progress=False, cache_dir=tmp_path)
+    first = run_exact(tiny_stimulus, small, budget=BUDGET, execution=execution)
+    planned = []
+    real = tables_module.run_step_jobs
+    monkeypatch.setattr(tables_module, "run_step_jobs", lambda *a, **k: planned.append(1) or real(*a, **k))
+    second = run_exact(tiny_stimulus, small, budget=BUDGET, execution=execution)
+    assert planned == [] and len(list(tmp_path.glob("tables_*.npz"))) == 1
+    assert not list(tmp_path.glob(".*tmp*")) and not tables_module._WRITING  # no write left behind
+    for a, b in zip(first.tables, second.tables):
+        np.testing.assert_array_equal(a, b)
