@@ -88,7 +88,11 @@ def run_command(args, fn) -> int:
     try:
         with open(os.devnull, "w") if quiet else contextlib.nullcontext(sys.stdout) as out, \
                 contextlib.redirect_stdout(out):
-            return fn(args)
+            status = fn(args)
+        tables = sys.modules.get("flatland_ppl.gspi.tables")
+        if tables is not None:  # the command is done when its table cache is on disk (written in the background)
+            tables.wait_for_cache_writes()
+        return status
     except (FlatlandError, OSError) as err:
         if os.environ.get("FLATLAND_DEBUG"):
             raise

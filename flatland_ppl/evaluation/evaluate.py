@@ -104,6 +104,7 @@ def gspi_judgement(stim_path, settings: dict) -> dict:
     """
     from flatland_ppl.evaluation.targets import judgement_from_summary
     from flatland_ppl.gspi.run import run_exact
+    from flatland_ppl.gspi.tables import wait_for_cache_writes
     from flatland_ppl.physics.stimulus import load_stimulus
     from flatland_ppl.results.summary import summarise
 
@@ -115,6 +116,7 @@ def gspi_judgement(stim_path, settings: dict) -> dict:
     run = run_exact(stim, settings.get("model"), observer=Observer(**settings["observer"]), budget=budget,
                     execution=Execution(workers=1, cache_dir=Path(cache) if cache else None, progress=False))
     summary = summarise(run)
+    wait_for_cache_writes()  # before a pool that ends may terminate this worker
     return _record(stim_path, judgement_from_summary(summary), time.perf_counter() - start,
                    strength_difference=float(summary.strength_difference_mean),
                    log_evidence=float(summary.log_evidence))

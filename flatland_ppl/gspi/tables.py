@@ -413,7 +413,7 @@ def _compute(stim: Stimulus, settings: TableSettings, execution: Execution) -> t
         # tables kept with their predictions serve a request without them too (the same arrays, bit for bit)
         superset = Path(cache_dir) / f"tables_{tables_key(stim, replace(settings, keep_predictions=True))}.npz"
         for candidate in dict.fromkeys((path, superset)):
-            _wait_for_write(candidate)
+            wait_for_cache_writes(candidate)
             if not candidate.exists():
                 continue
             with np.load(candidate, allow_pickle=False) as data:
@@ -435,31 +435,42 @@ def _compute(stim: Stimulus, settings: TableSettings, execution: Execution) -> t
     return tables, pred
 
 
-_WRITING: dict[Path, threading.Thread] = {}
+_WRITING: dict[Path, threading.Thread] = {}  # cache files being written, by path
+_WRITING_LOCK = threading.Lock()
 
 
 def _save_in_background(path: Path, tables: Tables, predictions: Predictions | None) -> None:
     """``save_tables`` in a thread, off the critical path: compressing the default's tables took 0.57 s,
     while the contraction that follows runs in XLA's threads (zlib releases the GIL). The file appears whole
     or not at all (``atomic_open``); the thread is not a daemon, so the interpreter finishes the write before
-    it exits, and a later read of the same file in this process waits for it (``_wait_for_write``). The cache
-    only saves time: a failed write is reported as a warning, and the tables are recomputed next time."""
+    it exits, and a later read of the same file in this process waits for it (``wait_for_cache_writes``). The
+    cache only saves time: a failed write is reported as a warning, and the tables are recomputed next time."""
+    path = Path(path)
+
     def write():
         try:
             save_tables(path, tables, predictions)
         except OSError as err:
             warnings.warn(f"the likelihood tables could not be cached in {path}: {err}", RuntimeWarning,
                           stacklevel=1)
+        finally:
+            with _WRITING_LOCK:
+                if _WRITING.get(path) is threading.current_thread():
+                    del _WRITING[path]
 
     thread = threading.Thread(target=write, name=f"save {path.name}")
-    _WRITING[Path(path)] = thread
+    with _WRITING_LOCK:
+        _WRITING[path] = thread
     thread.start()
 
 
-def _wait_for_write(path: Path) -> None:
-    thread = _WRITING.pop(Path(path), None)
-    if thread is not None:
+def wait_for_cache_writes(path: Path | None = None) -> None:
+    """Wait until the table cache file ``path`` (default: every one this process is writing) is on disk."""
+    with _WRITING_LOCK:
+        threads = list(_WRITING.values()) if path is None else [t for t in [_WRITING.get(Path(path))] if t]
+    for thread in threads:
         thread.join()
+
 
 
 def run_step_jobs(jobs: list, *, workers: int | None, desc: str, progress: bool) -> dict[int, tuple]:

@@ -128,6 +128,7 @@ def test_the_table_cache_written_in_the_background_serves_the_next_run(small, ti
     monkeypatch.setattr(tables_module, "run_step_jobs", lambda *a, **k: planned.append(1) or real(*a, **k))
     second = run_exact(tiny_stimulus, small, budget=BUDGET, execution=execution)
     assert planned == [] and len(list(tmp_path.glob("tables_*.npz"))) == 1
+    tables_module.wait_for_cache_writes()
     assert not list(tmp_path.glob(".*tmp*")) and not tables_module._WRITING  # no write left behind
     for a, b in zip(first.tables, second.tables):
         np.testing.assert_array_equal(a, b)

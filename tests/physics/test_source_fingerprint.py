@@ -117,6 +117,7 @@ def test_tables_cached_by_another_version_are_computed_again(tmp_path, monkeypat
                                                           depth=2))
     execution = Execution(workers=1, cache_dir=tmp_path, progress=False)
     first = tables_module.compute_tables(stim, settings, execution)
+    tables_module.wait_for_cache_writes()  # the cache is written in the background
     assert len(list(tmp_path.glob("tables_*.npz"))) == 1
     calls = []
     real = tables_module.run_step_jobs
@@ -125,6 +126,7 @@ def test_tables_cached_by_another_version_are_computed_again(tmp_path, monkeypat
     assert calls == [] and np.array_equal(again.distance, first.distance)
     monkeypatch.setattr(tables_module, "source_fingerprint", lambda parts: "another version")
     tables_module.compute_tables(stim, settings, execution)
+    tables_module.wait_for_cache_writes()
     assert calls == [1] and len(list(tmp_path.glob("tables_*.npz"))) == 2
 
 
