@@ -6,9 +6,26 @@ worker the jobs run in this process. Results arrive as they finish, in no fixed 
 
 from __future__ import annotations
 
+import gc
 import os
-from multiprocessing import get_context
+from multiprocessing import get_context, parent_process
 from typing import Any, Callable, Iterator, Sequence
+
+_SETTLED = False
+
+
+def settle_worker_heap() -> None:
+    """In a worker process, once (after its first job: the imports, scene geometry and compiled planner are
+    built): collect, then freeze what is alive out of the cyclic garbage collector's reach. The planner
+    allocates millions of short-lived tuples and sets; every full collection walked the whole heap again (about
+    a tenth of a step's tables). Frozen objects are still freed by reference counting. Does nothing in the
+    main process, whose heap is the user's."""
+    global _SETTLED
+    if _SETTLED or parent_process() is None:
+        return
+    _SETTLED = True
+    gc.collect()
+    gc.freeze()
 
 
 def imap_progress(fn: Callable[[Any], Any], jobs: Sequence, *, workers: int | None, desc: str, unit: str,

@@ -41,6 +41,7 @@ from flatland_ppl.agents.planner.hierarchical import PlannerConfig
 from flatland_ppl.agents.planner.mcts import MCTSConfig, TransitionCache, distinct_actions, search
 from flatland_ppl.agents.planner.potentials import Objective, Potential
 from flatland_ppl.errors import ModelError, SettingsError
+from flatland_ppl.parallel import settle_worker_heap
 from flatland_ppl.physics import N_ACTIONS, SceneSpec, Simulator, WorldState
 from flatland_ppl.physics.files import source_fingerprint
 from flatland_ppl.physics.stimulus import Stimulus
@@ -304,7 +305,9 @@ def _step_tables(args):
                 d_own[i, x, k, needed.own_goals[i]] = potential_values(own_r, end.positions, end.attached) - r0_own
                 d_other[i, x, k, needed.other_goals[i]] = (potential_values(oth_r, end.positions, end.attached)
                                                            - r0_oth)
+    cache.clear()  # the potentials: ``potential`` refers to itself, so the cache would live on in a cycle
     planner_seconds = time.perf_counter() - started - physics_seconds
+    settle_worker_heap()
     observed = (s_next.positions, s_next.velocities, s_next.attached) if keep else None
     return (t, dist, values, d_own, d_other, (physics_seconds, planner_seconds), (pred + observed if keep else None),
             needed)

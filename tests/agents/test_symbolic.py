@@ -74,7 +74,7 @@ def test_unreachable_returns_none():
 
 def test_memoised_successors_are_the_successors_and_plans_do_not_depend_on_the_memo():
     from flatland_ppl.agents.goals import Goal
-    from flatland_ppl.agents.planner import symbolic
+    from flatland_ppl.agents.planner import potentials, symbolic
     from flatland_ppl.agents.planner.potentials import plan_for
     from flatland_ppl.physics import make_scene, reset
 
@@ -82,6 +82,8 @@ def test_memoised_successors_are_the_successors_and_plans_do_not_depend_on_the_m
     state = reset(scene)
     goal = Goal("on", 2, landmark=1)
     symbolic._SUCCESSORS.clear()
+    symbolic._SUCCESSOR_IDS.clear()
+    potentials._COSTS.clear()  # and the searches an earlier test made from this state
     cold = plan_for(scene, 0, goal, state.positions, state.attached)
     assert symbolic._SUCCESSORS  # filled
     warm = plan_for(scene, 0, goal, state.positions, state.attached)
@@ -92,3 +94,44 @@ def test_memoised_successors_are_the_successors_and_plans_do_not_depend_on_the_m
         problem = symbolic.Problem(actor, facts, goal=frozenset(), movable=movable, n_landmarks=n_landmarks,
                                    entities=entities)
         assert cached == tuple(symbolic.successors(problem, facts))
+        with_ids = symbolic._SUCCESSOR_IDS[context, facts]
+        assert tuple((op, nxt) for op, nxt, _ in with_ids) == cached
+        assert all(symbolic._OP_IDS[op] == k for op, _, k in with_ids)
+
+
+def test_searches_sharing_one_uniform_cost_search_return_the_plans_of_their_own_searches():
+    """Goals asked of one shared search in any order, under the expansion limit or past it, with ties and free
+    operators: each plan (or None) is the one its own search returns."""
+    import random
+    import zlib
+
+    def price(op: SubGoal, facts) -> float:  # 0, 0.5, 1 or 1.5 by the operator: ties and free steps
+        return 0.5 * (zlib.crc32(repr(op).encode()) % 4)
+
+    def sharing():
+        def cost(op, facts):
+            return price(op, facts)
+        cost.successor_costs, cost.searches = {}, {}
+        return cost
+
+    goals = ([frozenset({("on", e, lm)}) for e in ENTS for lm in range(4)]
+             + [frozenset({("near", a, b)}) for a in ENTS for b in ENTS if a != b]
+             + [frozenset({("on", BALL, 1), ("near", OTHER, AGENT)}), frozenset({("on", OTHER, 5)})])  # 5: none
+    starts = [frozenset(), frozenset({("near", AGENT, BALL), ("held", AGENT, BALL), ("on", OTHER, 2)})]
+    rng = random.Random(0)
+    compared = found = unfound = 0
+    for facts in starts:
+        for limit in (0, 3, 12, 20000):
+            for forbidden in (frozenset(), frozenset({("held", AGENT, BALL), ("held", AGENT, OTHER)})):
+                cost = sharing()
+                order = goals[:]
+                rng.shuffle(order)
+                for goal in order:
+                    p = Problem(AGENT, facts, goal=goal, forbidden=forbidden, movable=(OTHER, BALL), entities=ENTS)
+                    own = astar(p, price, max_expansions=limit)
+                    assert astar(p, cost, max_expansions=limit) == own, (facts, limit, goal)
+                    compared += 1
+                    found += own is not None
+                    unfound += own is None
+                assert len(cost.searches) == 1  # one search served every goal
+    assert compared == 2 * 4 * 2 * len(goals) and found > 50 and unfound > 20

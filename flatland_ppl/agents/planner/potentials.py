@@ -233,9 +233,11 @@ def _physical_cost(scene, positions):
 
 def _new_physical_cost(scene, positions):
     """The memoised sub-goal costs of one state; ``cost.successor_costs`` lets A* keep each facts' successors with
-    their costs (the same numbers, looked up once per state instead of once per search)."""
+    their costs (the same numbers, looked up once per state instead of once per search), and ``cost.searches``
+    lets the searches from one start share one uniform-cost search (:class:`symbolic.SharedSearch`)."""
     cost = _cost_function(scene, positions)
     cost.successor_costs = {}
+    cost.searches = {}
     return cost
 
 

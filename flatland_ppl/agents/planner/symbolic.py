@@ -133,6 +133,9 @@ def successors(problem: Problem, facts: frozenset) -> Iterable[tuple[SubGoal, fr
 
 _SUCCESSORS: dict = {}
 _SUCCESSORS_MAX = 200_000
+_OP_IDS: dict = {}  # SubGoal -> an integer: a cost function's values are kept by it (hashing an int is cheap)
+_NEXT_OP_ID = itertools.count()  # never reused, so a cost kept under an id cleared from _OP_IDS is never misread
+_SUCCESSOR_IDS: dict = {}  # (context, facts) -> the successors with their operators' ids
 
 
 def _successors_cached(problem: Problem, context: tuple, facts: frozenset) -> tuple:
@@ -147,13 +150,46 @@ def _successors_cached(problem: Problem, context: tuple, facts: frozenset) -> tu
     return out
 
 
+def _op_ids(problem: Problem, context: tuple, facts: frozenset) -> tuple:
+    """The successors of ``facts`` as (operator, next facts, the operator's id), memoised as they are."""
+    key = (context, facts)
+    out = _SUCCESSOR_IDS.get(key)
+    if out is None:
+        if len(_SUCCESSOR_IDS) >= _SUCCESSORS_MAX or len(_OP_IDS) >= _SUCCESSORS_MAX:
+            _OP_IDS.clear()
+            _SUCCESSOR_IDS.clear()
+        out = _SUCCESSOR_IDS[key] = tuple((op, nxt, _op_id(op))
+                                       for op, nxt in _successors_cached(problem, context, facts))
+    return out
+
+
+def _op_id(op: SubGoal) -> int:
+    k = _OP_IDS.get(op)
+    if k is None:
+        k = _OP_IDS[op] = next(_NEXT_OP_ID)
+    return k
+
+
 def astar(problem: Problem, cost: CostFn, *, heuristic: Callable[[frozenset], float] | None = None,
           max_expansions: int = 20000) -> list[SubGoal] | None:
     """The cheapest operator sequence from ``problem.facts`` to a state satisfying the problem, or None.
 
     ``heuristic`` must not overestimate the remaining cost (default 0: uniform-cost search); ties are broken
     by insertion order, so the result is deterministic.
+
+    A cost function that does not depend on the facts may carry a ``searches`` dict (as
+    ``potentials._physical_cost`` does): then the uniform-cost searches from one start share one
+    :class:`SharedSearch`, which every goal reads; the plans are those of a search of its own.
     """
+    context = (problem.actor, problem.entities, problem.movable, problem.n_landmarks,
+               problem.goal if problem.hinder else None)
+    searches = getattr(cost, "searches", None)
+    if heuristic is None and searches is not None:
+        key = (context, problem.facts, max_expansions)
+        shared = searches.get(key)
+        if shared is None:
+            shared = searches[key] = SharedSearch(problem, context, max_expansions)
+        return shared.plan(problem.satisfied, cost)
     h = heuristic or (lambda facts: 0.0)
     counter = itertools.count()
     start = problem.facts
@@ -161,8 +197,6 @@ def astar(problem: Problem, cost: CostFn, *, heuristic: Callable[[frozenset], fl
     best = {start: 0.0}
     parent: dict[frozenset, tuple[frozenset, SubGoal]] = {}
     expansions = 0
-    context = (problem.actor, problem.entities, problem.movable, problem.n_landmarks,
-               problem.goal if problem.hinder else None)
     # a cost function that does not depend on the facts may carry a dict to keep each facts' successors with
     # their costs in (potentials._physical_cost does: every A* from one state shares it)
     known = getattr(cost, "successor_costs", None)
@@ -171,27 +205,107 @@ def astar(problem: Problem, cost: CostFn, *, heuristic: Callable[[frozenset], fl
         if g > best.get(facts, float("inf")):
             continue
         if problem.satisfied(facts):
-            plan = []
-            while facts in parent:
-                facts, op = parent[facts]
-                plan.append(op)
-            return plan[::-1]
+            return _plan_to(parent, facts)
         expansions += 1
         if expansions > max_expansions:
             return None
-        steps = None if known is None else known.get((context, facts))
-        if steps is None:
-            steps = [(op, nxt, max(0.0, float(cost(op, facts)))) for op, nxt in
-                     _successors_cached(problem, context, facts)]
-            if known is not None:
-                known[(context, facts)] = steps
-        for op, nxt, step_cost in steps:
+        for op, nxt, step_cost in _steps(problem, context, facts, cost, known):
             g2 = g + step_cost
             if g2 < best.get(nxt, float("inf")):
                 best[nxt] = g2
                 parent[nxt] = (facts, op)
                 heapq.heappush(frontier, (g2 + h(nxt), g2, next(counter), nxt))
     return None
+
+
+def _steps(problem: Problem, context: tuple, facts: frozenset, cost: CostFn, known: dict | None) -> list:
+    """(operator, next facts, cost) of every successor of ``facts`` (kept in ``known`` when given: then the cost
+    does not depend on the facts, and each operator's cost is kept by its id in ``known`` too)."""
+    if known is None:
+        return [(op, nxt, max(0.0, float(cost(op, facts)))) for op, nxt in
+                _successors_cached(problem, context, facts)]
+    steps = known.get((context, facts))
+    if steps is None:
+        steps = []
+        for op, nxt, k in _op_ids(problem, context, facts):
+            c = known.get(k)
+            if c is None:
+                c = known[k] = max(0.0, float(cost(op, facts)))
+            steps.append((op, nxt, c))
+        known[(context, facts)] = steps
+    return steps
+
+
+def _plan_to(parent: dict, facts: frozenset) -> list[SubGoal]:
+    plan = []
+    while facts in parent:
+        facts, op = parent[facts]
+        plan.append(op)
+    return plan[::-1]
+
+
+class SharedSearch:
+    """One uniform-cost search from a start, resumed for each goal asked of it.
+
+    Without a heuristic the order in which a search settles states does not depend on its goal (it stops at
+    the first settled state that satisfies the goal), so each goal reads the first satisfying state in the
+    shared order, expanding further only when no settled state satisfies it. A settled state's cost and parent
+    never change (costs are non-negative), so its plan is the one a search of its own returns; so is the
+    answer None when a search of its own would pass ``max_expansions``.
+    """
+
+    def __init__(self, problem: Problem, context: tuple, max_expansions: int):
+        self.problem, self.context, self.max_expansions = problem, context, max_expansions
+        self.counter = itertools.count()
+        self.frontier = [(0.0, 0.0, next(self.counter), problem.facts)]
+        self.best = {problem.facts: 0.0}
+        self.parent: dict[frozenset, tuple[frozenset, SubGoal]] = {}
+        self.settled: list[frozenset] = []
+        self.expansions = 0
+        self.over_limit = False
+        self.pending: tuple[frozenset, float] | None = None
+
+    def plan(self, satisfied: Callable[[frozenset], bool], cost: CostFn) -> list[SubGoal] | None:
+        """The plan to the first state in the search's order that is ``satisfied``, or None. ``cost`` is the
+        cost function the search was made for (not kept: it keeps the search)."""
+        for facts in self.settled:
+            if satisfied(facts):
+                return _plan_to(self.parent, facts)
+        if self.over_limit:
+            return None
+        if self.pending is not None:  # the state the last goal stopped at: not expanded yet
+            facts, g = self.pending
+            self.pending = None
+            if not self._expand(facts, g, cost):
+                return None
+        frontier, best = self.frontier, self.best
+        while frontier:
+            _, g, _, facts = heapq.heappop(frontier)
+            if g > best.get(facts, float("inf")):
+                continue
+            self.settled.append(facts)
+            if satisfied(facts):
+                self.pending = (facts, g)
+                return _plan_to(self.parent, facts)
+            if not self._expand(facts, g, cost):
+                return None
+        return None
+
+    def _expand(self, facts: frozenset, g: float, cost: CostFn) -> bool:
+        """Push the successors of a settled state; False (and none pushed) past ``max_expansions``."""
+        self.expansions += 1
+        if self.expansions > self.max_expansions:
+            self.over_limit = True
+            return False
+        best, parent, frontier, counter = self.best, self.parent, self.frontier, self.counter
+        for op, nxt, step_cost in _steps(self.problem, self.context, facts, cost,
+                                         getattr(cost, "successor_costs", None)):
+            g2 = g + step_cost
+            if g2 < best.get(nxt, float("inf")):
+                best[nxt] = g2
+                parent[nxt] = (facts, op)
+                heapq.heappush(frontier, (g2, g2, next(counter), nxt))
+        return True
 
 
 def unit_cost(op: SubGoal, facts: frozenset) -> float:
