@@ -92,13 +92,14 @@ def _say_wrote(out: Path, names) -> None:
     print(f"wrote {', '.join(str(out / name) for name in names)}")
 
 
-def _with_view(args, names) -> list:
-    """``names``, and view.html (the results viewer) written from the files just written, unless --no-view."""
+def _with_view(args, names, ahead=None) -> list:
+    """``names``, and view.html (the results viewer) written from the files just written, unless --no-view
+    (``ahead``: the :class:`OutputsAhead` that may have encoded its video)."""
     if args.no_view:
         return list(names)
     from flatland_ppl.results.viewer import VIEW_NAME, write_viewer
 
-    write_viewer(args.out, stimulus=args.stimulus)
+    write_viewer(args.out, stimulus=args.stimulus, video=ahead.video() if ahead is not None else None)
     return [*names, VIEW_NAME]
 
 
@@ -193,6 +194,7 @@ def cmd_infer(args) -> int:
     from flatland_ppl.gspi.model_file import load_model_file
     from flatland_ppl.gspi.run import run_exact
     from flatland_ppl.physics.stimulus import load_stimulus
+    from flatland_ppl.results.ahead import OutputsAhead
     from flatland_ppl.results.outputs import readable_table, write_exact_outputs
     from flatland_ppl.results.summary import plain_language, summarise
 
@@ -212,14 +214,16 @@ def cmd_infer(args) -> int:
         raise UsageError(f"{args.stimulus}: a stream file is read by --method smc (online); enumeration needs the "
                          "whole stimulus file (.npz)")
     stim = load_stimulus(args.stimulus)
+    ahead = OutputsAhead(args.stimulus, video=not args.no_view)  # imports while the tables are computed
     run = run_exact(stim, mf, observer=observer_overrides(args), budget=budget(args),
                     execution=execution(args, args.out / "cache"))
+    ahead.start_video()  # on the core the summary and the outputs leave idle
     summary = summarise(run)
     dt, written = write_exact_outputs(stim, run, summary, args.out, draws=args.draws, seed=args.seed,
                                       stimulus_path=args.stimulus)
     print(readable_table(dt))
     print("\n".join(plain_language(summary)))
-    _say_wrote(args.out, _with_view(args, written))
+    _say_wrote(args.out, _with_view(args, written, ahead))
     return 0
 
 

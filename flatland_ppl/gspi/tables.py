@@ -45,6 +45,7 @@ from flatland_ppl.parallel import settle_worker_heap
 from flatland_ppl.physics import N_ACTIONS, SceneSpec, Simulator, WorldState
 from flatland_ppl.physics.files import source_fingerprint
 from flatland_ppl.physics.stimulus import Stimulus
+from flatland_ppl.seeding import SeededGenerators, pcg64_states
 from flatland_ppl.settings import Execution, SearchBudget
 
 
@@ -280,6 +281,9 @@ def _step_tables(args):
             cache[actor, obj] = Potential(scene, actor, obj, s_t.positions, s_t.attached, owner_potential=owner)
         return cache[actor, obj]
 
+    entries = [(i, x, k) for i in range(2) for x in range(F) for k in range(len(objs[i])) if needed.entries[i, x, k]]
+    seeds = dict(zip(entries, pcg64_states([[settings.seed, t, i, x, k] for i, x, k in entries])))
+    generators = SeededGenerators()
     for i, me in enumerate(agents):
         if not needed.entries[i].any():
             continue
@@ -295,7 +299,7 @@ def _step_tables(args):
             for k, obj in enumerate(objs[i]):
                 if not needed.entries[i, x, k]:
                     continue
-                rng = np.random.default_rng(np.random.SeedSequence([settings.seed, t, i, x, k]))
+                rng = generators.seeded(seeds[i, x, k])  # default_rng(SeedSequence([seed, t, i, x, k])), faster
                 res = search(sim, s_t, i, f, potential(me, obj), rng, config=config.mcts, shared=shared)
                 q = res.q.copy()
                 finite = np.isfinite(q)

@@ -44,9 +44,10 @@ PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#0
 METHODS = {"enumeration": "exact enumeration", "smc": "online SMC", "is": "importance sampling"}
 
 
-def write_viewer(run_dir, stimulus=None, out=None) -> Path:
+def write_viewer(run_dir, stimulus=None, out=None, *, video: bytes | None = None) -> Path:
     """Write the viewer page of the run in ``run_dir`` to ``out`` (default ``run_dir/view.html``); ``stimulus``
-    is the stimulus file (.npz, or a stream .jsonl) the run was computed from (default: the one it records)."""
+    is the stimulus file (.npz, or a stream .jsonl) the run was computed from (default: the one it records);
+    ``video``: its :func:`stimulus_video`, if already made."""
     run_dir = Path(run_dir)
     summary, draws, method = _read_run(run_dir)
     path = _find_stimulus(run_dir, summary, stimulus)
@@ -58,7 +59,7 @@ def write_viewer(run_dir, stimulus=None, out=None) -> Path:
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as err:
         raise UsageError(f"{run_dir / 'summary.json'}: not as 'flatland infer' writes it "
                          f"({type(err).__name__}: {err})") from None
-    page = render_page(data, _video_bytes(stim))
+    page = render_page(data, video if video is not None else _video_bytes(stim))
     out = Path(out) if out is not None else run_dir / VIEW_NAME
     with atomic_open(out, "w", encoding="utf-8") as fh:
         fh.write(page)
@@ -155,6 +156,11 @@ def _load(path: Path) -> _Video:
 
     stim = load_stimulus(path)
     return _Video(stim.scene, stim.frames, stim.fps, stim.ground_truth)
+
+
+def stimulus_video(path) -> bytes:
+    """The viewer's video of the stimulus file ``path`` (.npz or .jsonl)."""
+    return _video_bytes(_load(Path(path)))
 
 
 def _video_bytes(stim: _Video) -> bytes:

@@ -246,3 +246,28 @@ def test_in_chromium_the_cursor_follows_the_video_and_the_chart_seeks_it(hand_ru
             assert errors == []
         finally:
             browser.close()
+
+
+def test_the_video_encoded_ahead_is_the_viewers_own_and_a_failure_falls_back(tiny_stimulus_path, tmp_path):
+    from flatland_ppl.results.ahead import OutputsAhead
+    from flatland_ppl.results.viewer import stimulus_video
+
+    ahead = OutputsAhead(tiny_stimulus_path)
+    ahead.start_video()
+    assert ahead.video() == stimulus_video(tiny_stimulus_path)
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(b"not a stimulus")
+    failing = OutputsAhead(broken)
+    failing.start_video()
+    assert failing.video() is None  # the viewer then encodes it itself and reports its own error
+    skipped = OutputsAhead(tiny_stimulus_path, video=False)
+    skipped.start_video()
+    assert skipped.video() is None
+
+
+def test_infer_writes_the_page_flatland_view_writes(tiny_stimulus_path, tmp_path):
+    out = tmp_path / "run"
+    assert main(["infer", str(tiny_stimulus_path), "--out", str(out), *TINY, "--quiet"]) == 0
+    written = (out / "view.html").read_bytes()
+    assert main(["view", str(out), "--out", str(tmp_path / "again.html")]) == 0
+    assert (tmp_path / "again.html").read_bytes() == written

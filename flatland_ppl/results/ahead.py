@@ -1,0 +1,68 @@
+"""Output work that need not wait: the plotting imports while the likelihood tables are computed, and the
+viewer's video on a core of its own while the posterior is summarised and written.
+
+During the tables this process only waits for its workers, so a thread imports ``arviz_plots`` and matplotlib
+(about 2 s) meanwhile. After the tables, the summary and the outputs run on one core; the viewer's video of the
+stimulus (about 2 s of rendering and encoding) depends on the stimulus alone, so a process of its own encodes it
+on the other core. What they make is what the outputs would make themselves (the same function encodes the
+video); if either fails, the outputs do the work as before, and any error is theirs to report.
+"""
+
+from __future__ import annotations
+
+import threading
+from concurrent.futures import Future, ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+
+def _import_plotting() -> None:
+    try:
+        import arviz_plots  # noqa: F401 - write_exact_outputs imports it again (then cached)
+        import h5netcdf  # noqa: F401 - the netCDF engine of posterior.nc
+        import matplotlib.pyplot  # noqa: F401
+    except Exception:  # noqa: BLE001 - the outputs import them themselves and report what fails
+        pass
+
+
+def _encode(path: str) -> bytes:
+    from flatland_ppl.results.viewer import stimulus_video
+
+    return stimulus_video(path)
+
+
+class OutputsAhead:
+    """Import the plotting libraries in a thread now; :meth:`start_video` encodes the viewer's video in a process
+    of its own, :meth:`video` returns it."""
+
+    def __init__(self, stimulus_path: str | Path | None, *, video: bool = True):
+        self._path = Path(stimulus_path) if stimulus_path is not None and video else None
+        self._future: Future | None = None
+        self._executor: ProcessPoolExecutor | None = None
+        self._imports = threading.Thread(target=_import_plotting, name="flatland-plotting-imports", daemon=True)
+        self._imports.start()
+
+    def start_video(self) -> None:
+        """Start encoding the video (.npz stimuli; the viewer reads streams itself)."""
+        if self._path is None or self._path.suffix != ".npz" or self._future is not None:
+            return
+        try:
+            self._executor = ProcessPoolExecutor(1, mp_context=get_context("spawn"))
+            self._future = self._executor.submit(_encode, str(self._path))
+        except Exception:  # noqa: BLE001 - the viewer encodes it itself
+            self._future = None
+
+    def video(self) -> bytes | None:
+        """The viewer's video of the stimulus, or None if it was not made (the viewer then makes it)."""
+        self._imports.join()
+        if self._future is None:
+            return None
+        try:
+            return self._future.result()
+        except Exception:  # noqa: BLE001 - the viewer encodes it again and reports its own error
+            return None
+        finally:
+            self._executor.shutdown(wait=False)
+
+
+__all__ = ["OutputsAhead"]
