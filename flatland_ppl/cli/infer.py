@@ -214,11 +214,12 @@ def cmd_infer(args) -> int:
         raise UsageError(f"{args.stimulus}: a stream file is read by --method smc (online); enumeration needs the "
                          "whole stimulus file (.npz)")
     stim = load_stimulus(args.stimulus)
-    ahead = OutputsAhead(args.stimulus, video=not args.no_view)  # imports while the tables are computed
+    ahead = OutputsAhead(args.stimulus, video=not args.no_view)  # warms the writers while the tables are computed
     run = run_exact(stim, mf, observer=observer_overrides(args), budget=budget(args),
                     execution=execution(args, args.out / "cache"))
     ahead.start_video()  # on the core the summary and the outputs leave idle
     summary = summarise(run)
+    ahead.ready()
     dt, written = write_exact_outputs(stim, run, summary, args.out, draws=args.draws, seed=args.seed,
                                       stimulus_path=args.stimulus)
     print(readable_table(dt))

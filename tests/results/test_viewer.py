@@ -249,11 +249,15 @@ def test_in_chromium_the_cursor_follows_the_video_and_the_chart_seeks_it(hand_ru
 
 
 def test_the_video_encoded_ahead_is_the_viewers_own_and_a_failure_falls_back(tiny_stimulus_path, tmp_path):
+    import matplotlib.pyplot as plt
+
     from flatland_ppl.results.ahead import OutputsAhead
     from flatland_ppl.results.viewer import stimulus_video
 
     ahead = OutputsAhead(tiny_stimulus_path)
     ahead.start_video()
+    ahead.ready()
+    assert plt.get_fignums() == []  # the throwaway figure was never pyplot's
     assert ahead.video() == stimulus_video(tiny_stimulus_path)
     broken = tmp_path / "broken.npz"
     broken.write_bytes(b"not a stimulus")
