@@ -41,11 +41,11 @@ from flatland_ppl.agents.planner.hierarchical import PlannerConfig
 from flatland_ppl.agents.planner.mcts import MCTSConfig, TransitionCache, distinct_actions, search
 from flatland_ppl.agents.planner.potentials import Objective, Potential
 from flatland_ppl.errors import ModelError, SettingsError
+from flatland_ppl.gspi.seeding import SeededGenerators, pcg64_states
 from flatland_ppl.parallel import settle_worker_heap
 from flatland_ppl.physics import N_ACTIONS, SceneSpec, Simulator, WorldState
 from flatland_ppl.physics.files import source_fingerprint
 from flatland_ppl.physics.stimulus import Stimulus
-from flatland_ppl.seeding import SeededGenerators, pcg64_states
 from flatland_ppl.settings import Execution, SearchBudget
 
 

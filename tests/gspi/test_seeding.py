@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from flatland_ppl.seeding import SeededGenerators, pcg64_states
+from flatland_ppl.gspi.seeding import SeededGenerators, pcg64_states
 
 
 def numpy_state(entropy):
