@@ -202,12 +202,18 @@ def _lapse_free_parts(kernel: jnp.ndarray, b_i: jnp.ndarray, b_j: jnp.ndarray) -
     return full, row, col, total
 
 
+# noise-major (beta, tau, tau_o, s, L, T, g, X, k, h, Y, l) -> steps first (T, g, X, k, h, Y, l, beta, tau, L, tau_o, s)
+_STEPS_FIRST = (5, 6, 7, 8, 9, 10, 11, 0, 1, 4, 2, 3)
+
+
 def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer, noise_grids: tuple,
-                                state_dims: int | None, velocity_weight: float | None) -> jnp.ndarray:
+                                state_dims: int | None, velocity_weight: float | None,
+                                noise_major: bool = False) -> jnp.ndarray:
     """``step_log_likelihoods`` at every combination of the declared noise levels, each part computed at the
     levels it depends on: the action probabilities (without lapse) per action and objective temperature, the
     kernel per beta and force scale, one contraction per pair of those (``_lapse_free_parts``), and from it
-    every lapse level."""
+    every lapse level. In GSPI's order, or with ``noise_major`` in the order they are made (``_STEPS_FIRST``
+    undoes it), with size 1 for each undeclared level."""
     grids = dict(noise_grids)
     levels = {n: tuple(grids.get(n, (float(getattr(observer, n)),))) for n in NOISE_SITES}
     alphas = jnp.asarray(alphas, dtype=jnp.float64)
@@ -249,11 +255,18 @@ def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer,
     per_pair = int(np.prod(b_i.shape[1:-1])) * int(kernel.shape[-1]) * n_actions
     batch = int(max(1, min(len(pairs[0]), PAIR_BATCH_CELLS // per_pair)))
     out = jax.lax.map(one, (physics_index, action_index), batch_size=batch)  # (C, L, T, g, X, k, h, Y, l)
-    out = out.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:])
-    out = jnp.transpose(out, (5, 6, 7, 8, 9, 10, 11, 0, 1, 4, 2, 3))  # (T, g, X, k, h, Y, l, beta, tau, L, tau_o, s)
-    # the log, and the kernel's shift added back, once on the result seen as (T, hypotheses, noise levels): in
-    # the pairs' own (T, X, Y, g, k, h, l) the short trailing axes made it 0.24 s slower for the demo
-    n_lapse, n_steps = len(levels["lapse"]), out.shape[0]
+    n_lapse, n_steps = len(levels["lapse"]), out.shape[2]
+    if noise_major:
+        # the log, and the kernel's shift added back, in the pairs' own layout seen as (C, L, T, hypotheses): long
+        # rows, and no transpose (moving the steps first copies the whole result: 0.35 s for the demo)
+        shifts = jnp.broadcast_to(shift.reshape(n_beta, 1, 1, n_scale, n_steps),
+                                  (n_beta, n_tau, n_tau_o, n_scale, n_steps))
+        logs = jnp.log(out.reshape(out.shape[:3] + (-1,))) + shifts.reshape(-1, 1, n_steps, 1)
+        return logs.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:])
+    out = jnp.transpose(out.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:]), _STEPS_FIRST)
+    # steps first, then the log once on the result seen as (T, hypotheses, noise levels), the transpose and the
+    # log one pass (the online filter's single step: 8 ms, against 11 ms with the log first); in the pairs' own
+    # (T, X, Y, g, k, h, l) the short trailing axes made it 0.24 s slower for the demo
     shifts = jnp.broadcast_to(shift.reshape(n_beta, 1, 1, 1, n_scale, n_steps),
                               (n_beta, n_tau, n_lapse, n_tau_o, n_scale, n_steps))
     shifts = jnp.moveaxis(shifts, -1, 0).reshape(n_steps, 1, -1)
@@ -261,8 +274,40 @@ def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer,
     return out.reshape(out.shape[:7] + tuple(len(v) for _, v in noise_grids))
 
 
-_noise_jit = jax.jit(_noise_step_log_likelihoods, static_argnames=("alphas", "observer", "noise_grids", "state_dims",
-                                                                   "velocity_weight"))
+def steps_first(noise_major, noise_grids: tuple, xp=jnp):
+    """The per-step log-likelihoods of ``noise_major_step_log_likelihoods`` in GSPI's order (T, G, F, K, G, F, K,
+    *levels), only the declared levels (``noise_grids``: ((name, levels), ...) in ``NOISE_SITES`` order) kept.
+    With ``xp=np`` on a numpy array it is a view (no copy); in JAX a transpose."""
+    out = xp.transpose(noise_major, _STEPS_FIRST)
+    return out.reshape(out.shape[:7] + tuple(len(v) for _, v in noise_grids))
+
+
+def _steps_summed(tables, alphas, observer, noise_grids, state_dims, velocity_weight):
+    """(noise-major per-step log-likelihoods, their sum over the steps in GSPI's order (G, F, K, G, F, K, *levels))."""
+    steps = _noise_step_log_likelihoods(tables, alphas, observer, noise_grids, state_dims, velocity_weight,
+                                        noise_major=True)
+    total = jnp.sum(steps, axis=5, keepdims=True)
+    return steps, steps_first(total, noise_grids)[0]
+
+
+_STATIC = ("alphas", "observer", "noise_grids", "state_dims", "velocity_weight")
+_noise_jit = jax.jit(_noise_step_log_likelihoods, static_argnames=_STATIC)
+_noise_major_jit = jax.jit(_steps_summed, static_argnames=_STATIC)
+
+
+def ordered_noise_grids(noise_grids: dict[str, tuple[float, ...]]) -> tuple:
+    """((name, levels), ...) of the declared noise levels in ``NOISE_SITES`` order: the axes' order."""
+    return tuple((n, tuple(float(v) for v in noise_grids[n])) for n in NOISE_SITES if n in noise_grids)
+
+
+def noise_major_step_log_likelihoods(tables: dict, alphas: Sequence[float], observer: Observer,
+                                     noise_grids: dict[str, tuple[float, ...]], *, state_dims: int | None = None,
+                                     velocity_weight: float | None = None) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """``noisy_step_log_likelihoods`` (with declared levels) in the order the contraction makes them, (beta, tau,
+    tau_o, force scale, lapse, T, G, F, K, G, F, K) with size 1 for an undeclared level (``steps_first`` puts
+    them in GSPI's order), and their sum over the steps in GSPI's order (G, F, K, G, F, K, *levels): one program."""
+    return _noise_major_jit(tables, tuple(float(a) for a in alphas), observer, ordered_noise_grids(noise_grids),
+                            state_dims, velocity_weight)
 
 
 def noisy_step_log_likelihoods(tables: dict, alphas: Sequence[float], observer: Observer,
@@ -273,15 +318,8 @@ def noisy_step_log_likelihoods(tables: dict, alphas: Sequence[float], observer: 
     declared levels it is ``step_log_likelihoods``."""
     if not noise_grids:
         return step_log_likelihoods(tables, alphas, observer, state_dims=state_dims, velocity_weight=velocity_weight)
-    ordered = tuple((n, tuple(float(v) for v in noise_grids[n])) for n in NOISE_SITES if n in noise_grids)
-    return _noise_jit(tables, tuple(float(a) for a in alphas), observer, ordered, state_dims, velocity_weight)
-
-
-@jax.jit
-def _sum_over_steps(steps: jnp.ndarray) -> jnp.ndarray:
-    """sum_t of (T, ...) as one jitted program, the grid seen as rows (XLA is slow on short trailing axes, and
-    an eager reshape copies the array)."""
-    return jnp.sum(steps.reshape(steps.shape[0], -1), axis=0).reshape(steps.shape[1:])
+    return _noise_jit(tables, tuple(float(a) for a in alphas), observer, ordered_noise_grids(noise_grids), state_dims,
+                      velocity_weight)
 
 
 def log_likelihood_grid(tables: dict, alphas: Sequence[float], observer: Observer = Observer(), *,
@@ -361,16 +399,35 @@ class GSPILikelihood:
         return host_arrays(self.host_arrays)
 
     def step_log_likelihoods(self) -> jnp.ndarray:
-        """(T, G, F, K, G, F, K, *levels): every step, hypothesis and noise level (computed once)."""
+        """(T, G, F, K, G, F, K, *levels): every step, hypothesis and noise level (computed once; with noise
+        levels this is a transposed copy: ``host_step_log_likelihoods`` reads the same values without one)."""
+        if not self.noise_grids:
+            if self._steps is None:
+                self._steps = step_log_likelihoods(self.tables(), self.alphas, self.observer,
+                                                   state_dims=self.state_dims, velocity_weight=self.velocity_weight)
+            return self._steps
+        return steps_first(self.noise_major_steps(), ordered_noise_grids(self.noise_grids))
+
+    def noise_major_steps(self) -> jnp.ndarray:
+        """With noise levels: the per-step log-likelihoods in the order the contraction makes them (beta, tau,
+        tau_o, force scale, lapse, T, G, F, K, G, F, K; ``noise_major_step_log_likelihoods``), computed once."""
         if self._steps is None:
-            self._steps = noisy_step_log_likelihoods(self.tables(), self.alphas, self.observer, self.noise_grids,
-                                                     state_dims=self.state_dims, velocity_weight=self.velocity_weight)
+            self._steps, self._grid = noise_major_step_log_likelihoods(
+                self.tables(), self.alphas, self.observer, self.noise_grids, state_dims=self.state_dims,
+                velocity_weight=self.velocity_weight)
         return self._steps
+
+    def host_step_log_likelihoods(self) -> np.ndarray:
+        """``step_log_likelihoods`` as a numpy array; with noise levels a view of ``noise_major_steps`` in GSPI's
+        order (no copy of the hundreds of MB)."""
+        if not self.noise_grids:
+            return np.asarray(self.step_log_likelihoods())
+        return steps_first(np.asarray(self.noise_major_steps()), ordered_noise_grids(self.noise_grids), xp=np)
 
     def grid(self) -> jnp.ndarray:
         if self._grid is None:
             if self.noise_grids:
-                self._grid = _sum_over_steps(self.step_log_likelihoods())
+                self.noise_major_steps()  # computes the grid with the steps
             else:
                 self._grid = log_likelihood_grid(self.tables(), self.alphas, self.observer, state_dims=self.state_dims,
                                                  velocity_weight=self.velocity_weight)

@@ -299,8 +299,9 @@ def run_online(scene: SceneSpec, params: PhysicsParams, frames: Iterable[WorldSt
                                                 np.zeros((N_ACTIONS, N_ACTIONS, F, F, m), np.int64),
                                                 np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(m, np.int64))))
             summed = marginal = jnp.zeros(log_prior.size, dtype=jnp.float64)  # no step yet: log 1
-            jax.block_until_ready(smc.step(jax.random.PRNGKey(0), state,
-                                           contract(dummy, jnp.asarray(alive), summed, marginal)[0], **step_kw))
+            warm, _ = smc.step(jax.random.PRNGKey(0), state, contract(dummy, jnp.asarray(alive), summed, marginal)[0],
+                               **step_kw)
+            jax.block_until_ready(smc.particle_posterior(warm))
             alive_device = jnp.asarray(alive)
             started = time.perf_counter()  # the wall time counts from the first frame read
             stream = pool.imap(transition_tables, jobs()) if pool else map(transition_tables, jobs())

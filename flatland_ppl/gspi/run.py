@@ -35,11 +35,15 @@ class ExactRun(NamedTuple):
     step_log_likelihoods: np.ndarray  # (T, G, F, K, G, F, K, *levels) log L_t(H)
     times: np.ndarray  # (T,) seconds at the end of each used decision step
     tables: Tables
+    noise_major_steps: object = None  # with noise levels: the JAX array step_log_likelihoods views (the summary reads it)
+    log_likelihood: np.ndarray | None = None  # (G, F, K, G, F, K, *levels) log P(x | H), masses summed out
 
     @property
     def log_prior(self) -> np.ndarray:
         """(G, F, K, G, F, K) log p(H) as the model file declares it (the log joint less the likelihood: with
         ``MASS_FACTORS``, the mass mixture of the steps' summed log-likelihoods)."""
+        if self.log_likelihood is not None:
+            return self.log_joint - self.log_likelihood
         mf = self.prepared.model
         return log_prior_grid(self.log_joint, self.step_log_likelihoods,
                               (mf.mass_shifts, mf.mass_prior) if mf.mass_factors else None)
@@ -110,11 +114,13 @@ def run_exact(stimulus: Stimulus, model: ModelFile | str | Path | None = None, *
         try:
             result, joint = enumerate_checked(prepared, lik)
             tables = lik.host_tables()
-            step_ll = np.asarray(lik.step_log_likelihoods())
+            step_ll = lik.host_step_log_likelihoods()  # a view, with noise levels, of noise_major_steps
+            device = lik.noise_major_steps() if lik.noise_grids else None
+            log_likelihood = np.asarray(lik.marginal_grid(), dtype=np.float64)
         finally:
             lik.release()  # JAX's caches keep the likelihood object: free its arrays
     times = (tables.steps + 1) * stimulus.params.decision_seconds
-    return ExactRun(prepared, result, joint, step_ll, times, tables)
+    return ExactRun(prepared, result, joint, step_ll, times, tables, device, log_likelihood)
 
 
 __all__ = ["ExactRun", "enumerate_checked", "prior_grid", "run_exact", "site_size"]

@@ -54,7 +54,8 @@ def summarise(run) -> GSPISummary:
         return summarise_grid(run.log_joint, run.step_log_likelihoods, strengths=p.model.strengths,
                               alphas=p.model.alphas, agent_names=p.agent_names, goal_labels=p.goal_labels,
                               times=run.times, noise_grids=p.noise_grids,
-                              masses=_masses(p.model))
+                              masses=_masses(p.model), device_steps=run.noise_major_steps,
+                              log_prior=None if run.log_likelihood is None else run.log_prior)
     if isinstance(run, OnlineRun):
         p = run.prepared
         posts = np.asarray(run.smc.posteriors)
@@ -72,17 +73,21 @@ def _masses(model) -> tuple | None:
 
 
 def summarise_grid(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, alphas, agent_names, goal_labels,
-                   times: np.ndarray, noise_grids: dict | None = None, masses: tuple | None = None) -> GSPISummary:
+                   times: np.ndarray, noise_grids: dict | None = None, masses: tuple | None = None,
+                   device_steps=None, log_prior: np.ndarray | None = None) -> GSPISummary:
     """Summaries from the log joint over (g_i, f_i, alpha_i, g_j, f_j, alpha_j, *noise levels) and the per-step
     log-likelihoods (T, ...); ``masses`` = (shifts, prior) when each agent's mass is summed out
-    (``contraction.mass_marginal_grid``): the likelihood of the steps so far is then the mass mixture of their sum."""
+    (``contraction.mass_marginal_grid``): the likelihood of the steps so far is then the mass mixture of their sum.
+    ``device_steps``: the JAX array that ``step_ll`` views, if any (``_filtered_core_posteriors``); ``log_prior``:
+    log p(H), if known (else the log joint less the steps' summed log-likelihood)."""
     log_ev = float(np.logaddexp.reduce(joint_grid.ravel()))
     # filtered posterior after each step: prior x the likelihood of the steps so far
     from flatland_ppl.gspi.contraction import log_prior_grid
 
-    log_prior = log_prior_grid(joint_grid, step_ll, masses)
+    log_prior = log_prior_grid(joint_grid, step_ll, masses) if log_prior is None else log_prior
     if joint_grid.ndim > 6 or masses:  # the filtered posterior in JAX, noise axes summed out step by step
-        timeline = [label_probs(p, alphas)[0] for p in _filtered_core_posteriors(log_prior, step_ll, masses)]
+        filtered = _filtered_core_posteriors(log_prior, step_ll, masses, device_steps)
+        timeline = [label_probs(p, alphas)[0] for p in filtered]
     else:
         cumulative = np.cumsum(step_ll, axis=0) + log_prior[None]
         timeline = [label_probs(np.exp(c - np.logaddexp.reduce(c.ravel())), alphas)[0] for c in cumulative]
@@ -91,54 +96,74 @@ def summarise_grid(joint_grid: np.ndarray, step_ll: np.ndarray, *, strengths, al
                                times=times, noise_grids=noise_grids)
 
 
-def _filtered_core_posteriors(log_prior: np.ndarray, step_ll: np.ndarray, masses: tuple | None = None) -> np.ndarray:
+def _filtered_core_posteriors(log_prior: np.ndarray, step_ll: np.ndarray, masses: tuple | None = None,
+                              device_steps=None) -> np.ndarray:
     """p(g_i, f_i, alpha_i, g_j, f_j, alpha_j | x_{1:t}) for every t, (T, G, F, K, G, F, K), from a grid with
     trailing noise axes (a scan over the steps: the full grid is never held once per step); with ``masses``
-    (shifts, prior) the steps' summed likelihood is mixed over each agent's mass at every step."""
+    (shifts, prior) the steps' summed likelihood is mixed over each agent's mass at every step.
+
+    The steps are read noise-major, (noise levels, T, hypotheses), as the contraction makes them: ``step_ll``
+    a view of that memory (``GSPILikelihood.host_step_log_likelihoods``) is read in place, and from
+    ``device_steps``, the JAX array it views, without a copy to JAX; any other ``step_ll`` is copied once."""
     import jax
     import jax.numpy as jnp
     from jax.scipy.special import logsumexp
 
     from flatland_ppl.gspi.contraction import mass_marginal_grid, mass_mixture
 
-    core_shape, grid_shape = log_prior.shape[:6], log_prior.shape
-    n_core = int(np.prod(core_shape))
+    core_shape = log_prior.shape[:6]
+    n_core, n_steps = int(np.prod(core_shape)), step_ll.shape[0]
+    # the noise axes in memory order (largest stride first): then (noise, T, hypotheses) is the memory itself
+    order = sorted(range(7, step_ll.ndim), key=lambda a: -step_ll.strides[a])
+    major = np.transpose(step_ll, order + list(range(7)))
+    if not major.flags.c_contiguous:
+        order = list(range(7, step_ll.ndim))
+        major = np.ascontiguousarray(np.transpose(step_ll, order + list(range(7))))
+    prior_axes = [a - 1 for a in order]
+    grid_shape = core_shape + tuple(log_prior.shape[a] for a in prior_axes)  # the grid with its noise axes so ordered
+    prior = np.transpose(log_prior, list(range(6)) + prior_axes).reshape(n_core, -1)  # (hypotheses, noise)
     separate = _separate_noise_prior(log_prior) if masses else None
+    if separate is not None:
+        separate = (separate[0], np.transpose(separate[1], [a - 6 for a in prior_axes]))
     with jax.enable_x64(True):
-        # the grid as (core hypotheses, noise levels): the elementwise work runs over rows of all the noise
-        # levels (on the grid's own short trailing axes XLA's loops took several times as long)
+        viewed = device_steps is not None and np.asarray(device_steps).ctypes.data == major.ctypes.data
+        steps = device_steps if viewed else jnp.asarray(major)
+
         @jax.jit
         def core(prior, steps):
-            prior = prior.reshape(n_core, -1)
-            steps = steps.reshape(steps.shape[0], n_core, -1)
+            steps = steps.reshape(-1, n_steps, n_core)  # (noise, T, hypotheses); in jit, as an eager reshape copies
 
-            def step(cumulative, ll):  # cumulative: log prior + the steps so far
-                cumulative = cumulative + ll
+            def at(t):
+                return jax.lax.dynamic_index_in_dim(steps, t, axis=1, keepdims=False)  # (noise, hypotheses)
+
+            def step(cumulative, t):  # cumulative: log prior + the steps so far, (noise, hypotheses)
+                cumulative = cumulative + at(t)
                 p = jnp.exp(cumulative - logsumexp(cumulative))
-                return cumulative, p.sum(axis=1).reshape(core_shape)
+                return cumulative, p.sum(axis=0).reshape(core_shape)
 
             def in_logs(cumulative):  # the mass mixture in log space, on the whole grid
-                joint = prior + mass_marginal_grid(cumulative.reshape(grid_shape), *masses).reshape(n_core, -1)
+                joint = prior + mass_marginal_grid(cumulative.T.reshape(grid_shape), *masses).reshape(n_core, -1)
                 return jnp.exp(joint - logsumexp(joint)).sum(axis=1).reshape(core_shape)
 
-            def mass_step(cumulative, ll):  # cumulative: the steps so far, at the tables' strength levels
-                cumulative = cumulative + ll  # the mass mixture in linear space, scaled by the largest terms
+            def mass_step(cumulative, t):  # cumulative: the steps so far, at the tables' strength levels
+                cumulative = cumulative + at(t)  # the mass mixture in linear space, scaled by the largest terms
                 weights = jnp.exp(cumulative - cumulative.max())
                 if separate is None:
-                    mixed = mass_mixture(weights.reshape(grid_shape), *masses).reshape(n_core, -1)
+                    mixed = mass_mixture(weights.T.reshape(grid_shape), *masses).reshape(n_core, -1)
                     p = (jnp.exp(prior - prior.max()) * mixed).sum(axis=1).reshape(core_shape)
                 else:  # p(H, noise) = p(H) p(noise): the noise summed out first, the masses mixed on the core grid
                     core_prior, noise_prior = separate
-                    summed = weights @ jnp.exp(noise_prior - noise_prior.max()).reshape(-1)
+                    summed = jnp.exp(noise_prior - noise_prior.max()).reshape(-1) @ weights
                     p = jnp.exp(core_prior - core_prior.max()) * mass_mixture(summed.reshape(core_shape), *masses)
                 total = p.sum()  # 0 only when every allowed hypothesis is far below the largest term: then in logs
                 return cumulative, jax.lax.cond(total > 1e-250, lambda: p / total, lambda: in_logs(cumulative))
 
+            times = jnp.arange(n_steps)
             if masses:
-                return jax.lax.scan(mass_step, jnp.zeros_like(prior), steps)[1]
-            return jax.lax.scan(step, prior, steps)[1]
+                return jax.lax.scan(mass_step, jnp.zeros(steps.shape[::2], steps.dtype), times)[1]
+            return jax.lax.scan(step, prior.T, times)[1]
 
-        return np.asarray(core(jnp.asarray(log_prior), jnp.asarray(step_ll)))
+        return np.asarray(core(jnp.asarray(prior), steps))
 
 
 def _separate_noise_prior(log_prior: np.ndarray) -> tuple | None:

@@ -7,6 +7,7 @@ import itertools
 import textwrap
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -234,12 +235,29 @@ def log_mixture_by_hand(grid):
     return out
 
 
+def laid_out(steps: np.ndarray, layout: str):
+    """(T, H, beta, lapse) steps as ``_filtered_core_posteriors`` may get them: (steps, device array or None)."""
+    if layout == "steps first":
+        return steps, None
+    memory = np.ascontiguousarray(np.transpose(steps, (8, 7, 0, 1, 2, 3, 4, 5, 6)))  # noise-major, lapse outermost
+    with jax.enable_x64(True):
+        device = jnp.asarray(memory) if layout == "noise-major view of a JAX array" else None
+    view = np.transpose(memory if device is None else np.asarray(device), (2, 3, 4, 5, 6, 7, 8, 1, 0))
+    assert view.shape == steps.shape and not view.flags.c_contiguous
+    return view, device
+
+
+LAYOUTS = ["steps first", "noise-major view", "noise-major view of a JAX array"]
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
 @pytest.mark.parametrize("case", ["independent noise prior", "noise prior depending on strength",
                                   "the likeliest hypotheses ruled out"])
-def test_the_timeline_sums_the_noise_levels_and_masses_out_at_every_step(mass_model, case):
+def test_the_timeline_sums_the_noise_levels_and_masses_out_at_every_step(mass_model, case, layout):
     """With noise axes: p(H | x_1..t) = sum_noise p(H, noise) sum_m p(m) prod_{s <= t} L_s, by hand, for a prior
     that is a product over H and the noise levels (summed out before the masses are mixed), one that is not, and
-    likelihoods whose largest terms the prior rules out by more than exp's range (the mixture then in logs)."""
+    likelihoods whose largest terms the prior rules out by more than exp's range (the mixture then in logs);
+    the steps in GSPI's order, or a view of them kept noise-major in memory, as the contraction makes them."""
     rng = np.random.default_rng(11)
     shape = (2, 3, 3, 2, 3, 3, 2, 2)
     steps = rng.normal(0.0, 2.0, size=(3, *shape))
@@ -260,11 +278,32 @@ def test_the_timeline_sums_the_noise_levels_and_masses_out_at_every_step(mass_mo
 
     assert (_separate_noise_prior(log_p) is None) == (case == "noise prior depending on strength")
     masses = (mass_model.mass_shifts, mass_model.mass_prior)
-    np.testing.assert_allclose(_filtered_core_posteriors(log_p, steps, masses), by_hand, rtol=1e-9, atol=1e-12)
+    steps, device = laid_out(steps, layout)
+    np.testing.assert_allclose(_filtered_core_posteriors(log_p, steps, masses, device), by_hand, rtol=1e-9,
+                               atol=1e-12)
     summary = summarise_grid(log_joint, steps, strengths=mass_model.strengths, alphas=mass_model.alphas,
                              agent_names=("a", "b"), goal_labels=[["g0", "g1"]] * 2, times=np.arange(1.0, 4.0),
-                             noise_grids={"beta": (10.0, 20.0), "lapse": (0.05, 0.2)}, masses=masses)
+                             noise_grids={"beta": (10.0, 20.0), "lapse": (0.05, 0.2)}, masses=masses,
+                             device_steps=device)
     from flatland_ppl.results.summary import label_probs
 
     np.testing.assert_allclose(summary.timeline_probs, [label_probs(p, mass_model.alphas)[0] for p in by_hand],
                                rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_the_timeline_without_masses_sums_the_noise_levels_out_at_every_step(layout):
+    """Without mass factors: p(H | x_1..t) = sum_noise p(H, noise) prod_{s <= t} L_s, by hand, in every layout of
+    the steps."""
+    from flatland_ppl.results.summary import _filtered_core_posteriors
+
+    rng = np.random.default_rng(12)
+    shape = (2, 3, 3, 2, 3, 3, 2, 2)
+    steps = rng.normal(0.0, 2.0, size=(3, *shape))
+    log_p = rng.normal(0.0, 1.0, size=shape)
+    by_hand = []
+    for t in range(1, 4):
+        joint = log_p + steps[:t].sum(axis=0)
+        by_hand.append(np.exp(joint - np.logaddexp.reduce(joint.ravel())).sum(axis=(6, 7)))
+    view, device = laid_out(steps, layout)
+    np.testing.assert_allclose(_filtered_core_posteriors(log_p, view, None, device), by_hand, rtol=1e-9, atol=1e-12)

@@ -56,6 +56,10 @@ def test_the_likelihood_object_reads_its_grid_with_and_without_levels(synthetic_
     assert levels.shape == steps.shape + (2,)
     np.testing.assert_allclose(noisy((3, 4), (1, 1), (1, 2), beta=1), levels.sum(axis=0)[3, 1, 1, 4, 1, 2, 1],
                                rtol=1e-12)
+    host = noisy.host_step_log_likelihoods()  # the same values, a view of the noise-major steps: no copy
+    np.testing.assert_array_equal(host, levels)
+    assert np.shares_memory(host, np.asarray(noisy.noise_major_steps())) and not host.flags.c_contiguous
+    np.testing.assert_array_equal(plain.host_step_log_likelihoods(), np.asarray(plain.step_log_likelihoods()))
     with pytest.raises(SettingsError, match=r"^GSPI likelihood: the model file declares the noise levels \['beta'\]; "
                        r"the model passed none$"):
         noisy((3, 4), (1, 1), (1, 2))
