@@ -1,17 +1,60 @@
 """One way to run independent jobs on the cores with a progress bar: ``imap_progress``.
 
 Worker processes are spawned (no fork: JAX and pymunk state never cross), one per core by default; with one
-worker the jobs run in this process. Results arrive as they finish, in no fixed order.
+worker the jobs run in this process. Results arrive as they finish, in no fixed order. ``warm_pool`` starts the
+workers early, so that their start-up (a new interpreter and its imports) runs beside the caller's own.
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
+import importlib
 import os
+import threading
+from multiprocessing import TimeoutError as PoolTimeout
 from multiprocessing import get_context, parent_process
 from typing import Any, Callable, Iterator, Sequence
 
 _SETTLED = False
+_WARM: dict[int, Any] = {}  # worker count -> the pool ``warm_pool`` started, for ``imap_progress`` to use
+
+
+def _import_modules(modules: tuple[str, ...]) -> None:
+    """A warm worker's start: import what its jobs will need. A module that fails to import is left for the job
+    that needs it to report (an initializer that raised would make the pool restart its workers for ever)."""
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - see the docstring
+            pass
+
+
+def worker_count(workers: int | None, n_jobs: int | None = None) -> int:
+    """How many processes run ``n_jobs`` jobs with ``workers`` asked for (None: every core)."""
+    n = max(1, workers or os.cpu_count() or 1)
+    return n if n_jobs is None else max(1, min(n, n_jobs))
+
+
+@contextlib.contextmanager
+def warm_pool(workers: int | None, modules: Sequence[str] = ()) -> Iterator[None]:
+    """Within this block, ``imap_progress`` with the same worker count uses processes started now, which import
+    ``modules`` while the caller goes on (for ``flatland infer`` they import the planner, about 1 s each, during
+    the command's own imports and prior check instead of after them). The jobs and their results are the same as
+    without it; the pool is terminated at the end of the block. Does nothing for one worker, inside a worker,
+    or inside another ``warm_pool``."""
+    n = worker_count(workers)
+    if n == 1 or parent_process() is not None or _WARM:
+        yield
+        return
+    pool = get_context("spawn").Pool(n, initializer=_import_modules, initargs=(tuple(modules),))
+    _WARM[n] = pool
+    try:
+        yield
+    finally:
+        _WARM.pop(n, None)
+        pool.terminate()
+        pool.join()
 
 
 def settle_worker_heap() -> None:
@@ -28,25 +71,76 @@ def settle_worker_heap() -> None:
     gc.freeze()
 
 
+class Cancelled(Exception):
+    """``imap_progress`` stopped because its ``cancel`` event was set."""
+
+
+def _run_chunk(job: tuple) -> list:
+    fn, chunk = job
+    return [fn(x) for x in chunk]
+
+
+def _results(pool, fn, jobs: Sequence, chunksize: int, cancel) -> Iterator[Any]:
+    """``fn`` of every job on ``pool``, ``chunksize`` consecutive jobs to a task, as the tasks finish (the chunks
+    ``Pool.imap_unordered`` makes, made here so that its iterator, with its timeout, is kept); with a ``cancel``
+    event, checked four times a second while waiting."""
+    jobs = list(jobs)
+    chunks = [(fn, jobs[i:i + chunksize]) for i in range(0, len(jobs), chunksize)]
+    iterator = pool.imap_unordered(_run_chunk, chunks)
+    while True:
+        if cancel is not None and cancel.is_set():
+            raise Cancelled("cancelled")
+        try:
+            chunk = iterator.next(timeout=0.25 if cancel is not None else None)
+        except StopIteration:
+            return
+        except PoolTimeout:
+            continue
+        yield from chunk
+
+
 def imap_progress(fn: Callable[[Any], Any], jobs: Sequence, *, workers: int | None, desc: str, unit: str,
                   progress: bool = True, total: int | None = None, initial: int = 0,
-                  chunksize: int = 1) -> Iterator[Any]:
+                  chunksize: int = 1, cancel: threading.Event | None = None,
+                  on_result: Callable[[], None] | None = None) -> Iterator[Any]:
     """``fn(job)`` for every job on ``workers`` processes (default: every core), yielded as each finishes, with
-    a tqdm bar (``total``/``initial`` when the jobs are the rest of a resumed run)."""
+    a tqdm bar (``total``/``initial`` when the jobs are the rest of a resumed run). When the event ``cancel`` is
+    set (by another thread), it raises ``Cancelled`` within a quarter of a second, or after the job in hand
+    when the jobs run in this process, and the workers are terminated. ``on_result()`` is called as each
+    result arrives (a count kept for a progress bar drawn elsewhere)."""
     from tqdm import tqdm
 
-    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    workers = worker_count(workers, len(jobs))
     bar = tqdm(total=len(jobs) if total is None else total, initial=initial, desc=desc, unit=unit,
                disable=not progress)
     try:
         if workers == 1:
             for job in jobs:
+                if cancel is not None and cancel.is_set():
+                    raise Cancelled("cancelled")
                 yield fn(job)
                 bar.update()
-        else:
-            with get_context("spawn").Pool(workers) as pool:
-                for out in pool.imap_unordered(fn, jobs, chunksize=chunksize):
+                if on_result is not None:
+                    on_result()
+        elif workers in _WARM:
+            pool = _WARM[workers]
+            try:
+                for out in _results(pool, fn, jobs, chunksize, cancel):
                     yield out
                     bar.update()
+                    if on_result is not None:
+                        on_result()
+            except BaseException:  # a job failed or the caller stopped: no later call may share its leftover jobs
+                if _WARM.get(workers) is pool:
+                    del _WARM[workers]
+                    pool.terminate()
+                raise
+        else:
+            with get_context("spawn").Pool(workers) as pool:
+                for out in _results(pool, fn, jobs, chunksize, cancel):
+                    yield out
+                    bar.update()
+                    if on_result is not None:
+                        on_result()
     finally:
         bar.close()

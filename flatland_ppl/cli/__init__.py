@@ -25,6 +25,7 @@ from flatland_ppl.cli.options import HelpFormatter
 from flatland_ppl.cli.view import add_view
 from flatland_ppl.cli.world import add_import, add_layouts, add_render, add_simulate
 from flatland_ppl.errors import FlatlandError
+from flatland_ppl.parallel import warm_pool
 
 EXIT_USAGE = 2
 
@@ -80,14 +81,18 @@ def choose_global_state() -> None:
 
 
 def run_command(args, fn) -> int:
-    """Run one subcommand; user errors become one line on stderr and exit status 2."""
-    choose_global_state()
+    """Run one subcommand; user errors become one line on stderr and exit status 2. A subcommand whose parser
+    sets ``warm_pool`` (a function of the arguments: the modules its workers import, or None) gets its worker
+    processes started first, beside its own imports (``parallel.warm_pool``)."""
     quiet = getattr(args, "quiet", False)
     if quiet:
         os.environ["TQDM_DISABLE"] = "1"  # progress bars, here and in the worker processes
+    modules = args.warm_pool(args) if callable(getattr(args, "warm_pool", None)) else None
     try:
-        with open(os.devnull, "w") if quiet else contextlib.nullcontext(sys.stdout) as out, \
+        with warm_pool(getattr(args, "workers", None), modules) if modules else contextlib.nullcontext(), \
+                open(os.devnull, "w") if quiet else contextlib.nullcontext(sys.stdout) as out, \
                 contextlib.redirect_stdout(out):
+            choose_global_state()
             status = fn(args)
         tables = sys.modules.get("flatland_ppl.gspi.tables")
         if tables is not None:  # the command is done when its table cache is on disk (written in the background)
@@ -121,4 +126,29 @@ def main(argv: list[str] | None = None) -> int:
     return run_command(args, args.run)
 
 
-__all__ = ["EXIT_USAGE", "build_parser", "compile_cache_dir", "main", "run_command"]
+def entry() -> None:
+    """The ``flatland`` command (and ``python -m flatland_ppl.cli``): ``main``, then ``exit_promptly``."""
+    exit_promptly(main())
+
+
+def exit_promptly(status: int) -> None:
+    """End the process with ``status`` once what must finish has: the threads that are not daemons (a table
+    cache being written) and ``concurrent.futures``' exit hooks, the ``atexit`` handlers (multiprocessing's,
+    logging's), the standard streams: the first steps of the interpreter's own exit, in its order. What it
+    skips is the teardown of every object, one by one, which took about 0.8 s after ``flatland infer`` (JAX's and
+    XLA's objects, hundreds of MB of arrays) with nothing left to write. Only the command line calls this;
+    ``main`` returns as before, for callers in Python."""
+    import atexit
+    import threading
+
+    threading._shutdown()  # what the interpreter's exit does first: concurrent.futures' exit hooks, then the joins
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader that went away, a stream already closed
+            pass
+    os._exit(status if isinstance(status, int) else 1)
+
+
+__all__ = ["EXIT_USAGE", "build_parser", "compile_cache_dir", "entry", "exit_promptly", "main", "run_command"]

@@ -85,7 +85,17 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     smc_opts.add_argument("--no-offline", action="store_true",
                           help="skip the exact answer drawn beside the online one (and computing the planner "
                                "queries that pruning skipped, which it needs)")
+    parser.set_defaults(warm_pool=warm_pool_modules)
     return parser
+
+
+def warm_pool_modules(args) -> tuple[str, ...] | None:
+    """What the worker processes of this run import when they are started ahead (``parallel.warm_pool``): the
+    likelihood tables' planner, for a whole stimulus file (exact enumeration, importance sampling). None for
+    online SMC, which starts its own workers, and for stream files."""
+    if args.method == "smc" or args.stimulus.suffix == ".jsonl":
+        return None
+    return ("flatland_ppl.gspi.tables",)
 
 
 def _say_wrote(out: Path, names) -> None:
@@ -244,4 +254,4 @@ def main(argv=None) -> int:
     return run_command(args, cmd_infer)
 
 
-__all__ = ["METHODS", "add_infer", "build_parser", "cmd_infer", "main"]
+__all__ = ["METHODS", "add_infer", "build_parser", "cmd_infer", "main", "warm_pool_modules"]

@@ -264,8 +264,8 @@ def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer,
         logs = jnp.log(out.reshape(out.shape[:3] + (-1,))) + shifts.reshape(-1, 1, n_steps, 1)
         return logs.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:])
     out = jnp.transpose(out.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:]), _STEPS_FIRST)
-    # steps first, then the log once on the result seen as (T, hypotheses, noise levels), the transpose and the
-    # log one pass (the online filter's single step: 8 ms, against 11 ms with the log first); in the pairs' own
+    # steps first, then the log once on the result seen as (T, hypotheses, noise levels): the transpose and the
+    # log in one pass (the order the online filter's single step has always used); in the pairs' own
     # (T, X, Y, g, k, h, l) the short trailing axes made it 0.24 s slower for the demo
     shifts = jnp.broadcast_to(shift.reshape(n_beta, 1, 1, 1, n_scale, n_steps),
                               (n_beta, n_tau, n_lapse, n_tau_o, n_scale, n_steps))

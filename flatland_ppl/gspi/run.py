@@ -19,7 +19,7 @@ from flatland_ppl.errors import ModelError
 from flatland_ppl.gspi.contraction import log_prior_grid
 from flatland_ppl.gspi.model_file import ModelFile, exit_call, model_line, model_timeout, time_limit
 from flatland_ppl.gspi.prepare import Prepared, prepare
-from flatland_ppl.gspi.tables import Tables, compute_tables, compute_tables_with_predictions
+from flatland_ppl.gspi.tables import Tables, TablesAhead
 from flatland_ppl.inference.enumerate import EnumerationError, EnumerationResult, enumerate_model
 from flatland_ppl.inference.importance import NullLikelihood
 from flatland_ppl.physics.stimulus import Stimulus
@@ -107,18 +107,22 @@ def run_exact(stimulus: Stimulus, model: ModelFile | str | Path | None = None, *
     if mf.continuous:
         raise ModelError(f"{mf.path}: the strengths are continuous (STRENGTH_RANGE), which exact enumeration "
                          "cannot sum over: use importance sampling or SMC (flatland_ppl.gspi.continuous)")
-    prior_grid(prepared)  # checks the model file's sites before any planning
-    with jax.enable_x64(True):
-        compute = compute_tables_with_predictions if prepared.tables.keep_predictions else compute_tables
-        lik = prepared.likelihood(lambda: compute(stimulus, prepared.tables, execution))
-        try:
-            result, joint = enumerate_checked(prepared, lik)
-            tables = lik.host_tables()
-            step_ll = lik.host_step_log_likelihoods()  # a view, with noise levels, of noise_major_steps
-            device = lik.noise_major_steps() if lik.noise_grids else None
-            log_likelihood = np.asarray(lik.marginal_grid(), dtype=np.float64)
-        finally:
-            lik.release()  # JAX's caches keep the likelihood object: free its arrays
+    ahead = TablesAhead(stimulus, prepared.tables, execution)  # on the workers, beside the prior check
+    try:
+        prior_grid(prepared)  # checks the model file's sites; what it raises cancels the tables
+        with jax.enable_x64(True):
+            lik = prepared.likelihood(ahead.result)
+            try:
+                result, joint = enumerate_checked(prepared, lik)
+                tables = lik.host_tables()
+                step_ll = lik.host_step_log_likelihoods()  # a view, with noise levels, of noise_major_steps
+                device = lik.noise_major_steps() if lik.noise_grids else None
+                log_likelihood = np.asarray(lik.marginal_grid(), dtype=np.float64)
+            finally:
+                lik.release()  # JAX's caches keep the likelihood object: free its arrays
+    except BaseException:
+        ahead.cancel()
+        raise
     times = (tables.steps + 1) * stimulus.params.decision_seconds
     return ExactRun(prepared, result, joint, step_ll, times, tables, device, log_likelihood)
 

@@ -411,7 +411,8 @@ def compute_tables_with_predictions(stim: Stimulus, settings: TableSettings = Ta
 _PREDICTION_PREFIX = "prediction_"
 
 
-def _compute(stim: Stimulus, settings: TableSettings, execution: Execution) -> tuple[Tables, Predictions | None]:
+def _compute(stim: Stimulus, settings: TableSettings, execution: Execution, cancel: threading.Event | None = None,
+             on_result=None) -> tuple[Tables, Predictions | None]:
     workers, cache_dir, progress = execution.workers, execution.cache_dir, execution.progress
     if len(stim.scene.agent_indices) != 2:
         raise ModelError(f"GSPI needs exactly 2 agents; the stimulus has {len(stim.scene.agent_indices)}")
@@ -431,7 +432,7 @@ def _compute(stim: Stimulus, settings: TableSettings, execution: Execution) -> t
                     return tables, pred
     steps = list(range(0, stim.n_decisions, settings.stride))
     results = run_step_jobs([(stim, t, settings) for t in steps], workers=workers, desc="likelihood tables",
-                            progress=progress)
+                            progress=progress, cancel=cancel, on_result=on_result)
     ordered = [results[t] for t in steps]
     tables = stack_step_tables(ordered, stim.scene, settings.goal_types)
     pred = None
@@ -480,12 +481,78 @@ def wait_for_cache_writes(path: Path | None = None) -> None:
 
 
 
-def run_step_jobs(jobs: list, *, workers: int | None, desc: str, progress: bool) -> dict[int, tuple]:
-    """``_step_tables`` of every job, on ``workers`` processes (default: every core), by decision step."""
+def run_step_jobs(jobs: list, *, workers: int | None, desc: str, progress: bool,
+                  cancel: threading.Event | None = None, on_result=None) -> dict[int, tuple]:
+    """``_step_tables`` of every job, on ``workers`` processes (default: every core), by decision step
+    (``cancel``, ``on_result``: see ``imap_progress``)."""
     from flatland_ppl.parallel import imap_progress
 
     return {r[0]: r for r in imap_progress(_step_tables, jobs, workers=workers, desc=desc, unit="step",
-                                           progress=progress, chunksize=2)}
+                                           progress=progress, chunksize=2, cancel=cancel, on_result=on_result)}
+
+
+class TablesAhead:
+    """The tables of ``compute_tables`` (``settings.keep_predictions``: and the predictions, as
+    ``compute_tables_with_predictions`` returns them), started now on the worker processes by a thread of this
+    process, which goes on meanwhile (``run_exact`` checks the model file's prior beside them). The jobs and the
+    tables are those of ``compute_tables``. ``result()`` waits for them and raises what computing them raised;
+    ``cancel()`` stops them (the workers are terminated) and waits until they have stopped. The progress bar
+    (``execution.progress``) is drawn only while ``result()`` waits, so that an error found meanwhile is the
+    only thing printed. With one worker nothing runs ahead: ``result()`` computes the tables in this process,
+    as ``compute_tables`` does."""
+
+    def __init__(self, stim: Stimulus, settings: TableSettings, execution: Execution = Execution()):
+        from flatland_ppl.parallel import worker_count
+
+        self._job = (stim, settings, execution)
+        self._cancel = threading.Event()
+        self._out: tuple | None = None
+        self._error: BaseException | None = None
+        self._thread = None
+        self._done = 0  # results arrived
+        self._total = len(range(0, stim.n_decisions, settings.stride))
+        if worker_count(execution.workers) > 1:
+            self._thread = threading.Thread(target=self._run, name="likelihood tables", daemon=True)
+            self._thread.start()
+
+    def _count(self) -> None:
+        self._done += 1
+
+    def _run(self) -> None:
+        stim, settings, execution = self._job
+        try:
+            self._out = _compute(stim, settings, replace(execution, progress=False), cancel=self._cancel,
+                                 on_result=self._count)
+        except BaseException as err:  # noqa: BLE001 - handed to the thread that asks for the result
+            self._error = err
+
+    def _wait(self) -> None:
+        if not self._job[2].progress or not self._thread.is_alive():
+            self._thread.join()
+            return
+        from tqdm import tqdm
+
+        with tqdm(total=self._total, initial=self._done, desc="likelihood tables", unit="step") as bar:
+            while self._thread.is_alive():
+                self._thread.join(0.1)
+                bar.update(self._done - bar.n)
+
+    def result(self):
+        """``Tables``, or ``(Tables, Predictions)`` when the settings keep the predictions."""
+        if self._thread is None:
+            if self._out is None:
+                self._out = _compute(*self._job)
+        else:
+            self._wait()
+            if self._error is not None:
+                raise self._error
+        tables, predictions = self._out
+        return (tables, predictions) if self._job[1].keep_predictions else tables
+
+    def cancel(self) -> None:
+        if self._thread is not None:
+            self._cancel.set()
+            self._thread.join()
 
 
 def save_tables(path: Path, tables: Tables, predictions: Predictions | None = None) -> None:

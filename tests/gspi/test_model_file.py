@@ -107,12 +107,12 @@ def test_sites_that_break_the_gspi_contract_are_refused_before_planning(case, ti
     def no_planning(*args, **kwargs):
         raise AssertionError("the tables were computed before the model file was checked")
 
-    import flatland_ppl.gspi.run as run
+    import flatland_ppl.gspi.tables as tables
 
-    original, run.compute_tables = run.compute_tables, no_planning
+    original, tables._compute = tables._compute, no_planning  # with one worker nothing is computed ahead
     try:
         with pytest.raises(ModelError, match=message):
             run_exact(tiny_stimulus, path, budget=SearchBudget(simulations=2, depth=1),
                       execution=Execution(workers=1, progress=False))
     finally:
-        run.compute_tables = original
+        tables._compute = original
