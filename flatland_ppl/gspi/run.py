@@ -20,7 +20,7 @@ from flatland_ppl.gspi.contraction import log_prior_grid
 from flatland_ppl.gspi.model_file import ModelFile, exit_call, model_line, model_timeout, time_limit
 from flatland_ppl.gspi.prepare import Prepared, prepare
 from flatland_ppl.gspi.tables import Tables, TablesAhead
-from flatland_ppl.inference.enumerate import EnumerationError, EnumerationResult, enumerate_model
+from flatland_ppl.inference.enumerate import EnumerationError, EnumerationResult, enumerate_model, enumerate_over
 from flatland_ppl.inference.importance import NullLikelihood
 from flatland_ppl.physics.stimulus import Stimulus
 from flatland_ppl.settings import Execution, Observer, SearchBudget
@@ -49,12 +49,17 @@ class ExactRun(NamedTuple):
                               (mf.mass_shifts, mf.mass_prior) if mf.mass_factors else None)
 
 
-def enumerate_checked(prepared: Prepared, likelihood) -> tuple[EnumerationResult, np.ndarray]:
+def enumerate_checked(prepared: Prepared, likelihood, known: EnumerationResult | None = None,
+                      ) -> tuple[EnumerationResult, np.ndarray]:
     """Exact enumeration of the model file with ``likelihood``, its sites checked against the GSPI contract;
-    returns (EnumerationResult, log joint with axes (g_i, f_i, alpha_i, g_j, f_j, alpha_j))."""
+    returns (EnumerationResult, log joint with axes (g_i, f_i, alpha_i, g_j, f_j, alpha_j)). With ``known``
+    (an earlier enumeration of the same model file) its sites are used, and the model runs once, not twice."""
     mf = prepared.model
     try:
-        result = enumerate_model(mf.model, likelihood)
+        if known is None:
+            result = enumerate_model(mf.model, likelihood)
+        else:
+            result = enumerate_over(mf.model, zip(known.sites, known.supports), likelihood)
     except EnumerationError as err:
         raise ModelError(f"{mf.path}: {err}") from None
     expected = prepared.site_names
@@ -79,10 +84,16 @@ def site_size(prepared: Prepared, site: str) -> int:
 def prior_grid(prepared: Prepared) -> np.ndarray:
     """log p(H) over (g_i, f_i, alpha_i, g_j, f_j, alpha_j) as the model file declares it. The model is
     traced under the model-file time limit, and what it raises is reported on one line with its line."""
+    return prior_enumeration(prepared)[1]
+
+
+def prior_enumeration(prepared: Prepared) -> tuple[EnumerationResult, np.ndarray]:
+    """``enumerate_checked`` of the prior alone (the likelihood zero), under the model-file time limit and
+    with what the model raises reported on one line with its line: (EnumerationResult, ``prior_grid``)."""
     path = prepared.model.path
     try:
         with jax.enable_x64(True), time_limit(model_timeout(), f"{path}: tracing model()"):
-            return enumerate_checked(prepared, NullLikelihood(prepared.likelihood()))[1]
+            return enumerate_checked(prepared, NullLikelihood(prepared.likelihood()))
     except ModelError:
         raise
     except SystemExit as err:
@@ -109,11 +120,11 @@ def run_exact(stimulus: Stimulus, model: ModelFile | str | Path | None = None, *
                          "cannot sum over: use importance sampling or SMC (flatland_ppl.gspi.continuous)")
     ahead = TablesAhead(stimulus, prepared.tables, execution)  # on the workers, beside the prior check
     try:
-        prior_grid(prepared)  # checks the model file's sites; what it raises cancels the tables
+        prior, _ = prior_enumeration(prepared)  # checks the model file's sites; what it raises cancels the tables
         with jax.enable_x64(True):
             lik = prepared.likelihood(ahead.result)
             try:
-                result, joint = enumerate_checked(prepared, lik)
+                result, joint = enumerate_checked(prepared, lik, known=prior)
                 tables = lik.host_tables()
                 step_ll = lik.host_step_log_likelihoods()  # a view, with noise levels, of noise_major_steps
                 device = lik.noise_major_steps() if lik.noise_grids else None
@@ -127,4 +138,4 @@ def run_exact(stimulus: Stimulus, model: ModelFile | str | Path | None = None, *
     return ExactRun(prepared, result, joint, step_ll, times, tables, device, log_likelihood)
 
 
-__all__ = ["ExactRun", "enumerate_checked", "prior_grid", "run_exact", "site_size"]
+__all__ = ["ExactRun", "enumerate_checked", "prior_enumeration", "prior_grid", "run_exact", "site_size"]

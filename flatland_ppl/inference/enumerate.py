@@ -62,7 +62,8 @@ def latent_sites(model: Callable, *args, **kwargs) -> list[tuple[str, np.ndarray
 
 
 def _latent_sites(model, args, kwargs, given=frozenset()) -> list[tuple[str, np.ndarray]]:
-    tr = handlers.trace(handlers.seed(model, jax.random.PRNGKey(0))).get_trace(*args, **kwargs)
+    tr = handlers.trace(handlers.seed(handlers.substitute(model, substitute_fn=_first_support_value),
+                                      jax.random.PRNGKey(0))).get_trace(*args, **kwargs)
     out = []
     for name, site in tr.items():
         if site["type"] != "sample" or site["is_observed"] or name in given:
@@ -86,6 +87,18 @@ def _latent_sites(model, args, kwargs, given=frozenset()) -> list[tuple[str, np.
     return out
 
 
+def _first_support_value(msg) -> jnp.ndarray | None:
+    """The first value of an enumerable latent site's support (None for any other message: those are sampled).
+    Only the sites' distributions are read from this trace, and with no value left to draw the seed handler
+    splits no key: lowering JAX's random number programs was most of a model file's first trace."""
+    fn = msg.get("fn")
+    if (msg["type"] != "sample" or msg["is_observed"] or msg["value"] is not None
+            or not getattr(fn, "has_enumerate_support", False) or msg["infer"].get("enumerate") != "parallel"
+            or fn.batch_shape != ()):
+        return None
+    return jnp.asarray(np.asarray(fn.enumerate_support(expand=False)).reshape(-1)[0])
+
+
 def _joint(model, sites, args, kwargs, given: dict | None = None):
     """log p(z, x[, c]) with site k of ``sites`` at dim -(k+1) and the given sites (if any) at dim -(n+1).
 
@@ -100,13 +113,17 @@ def _joint(model, sites, args, kwargs, given: dict | None = None):
             raise ValueError(f"given sites need the same number of values each, got {sorted(n_particles)}")
         values.update({name: jnp.asarray(v).reshape((-1,) + (1,) * n) for name, v in given.items()})
         shape = (n_particles.pop(),) + shape
-    tr = handlers.trace(handlers.condition(handlers.seed(model, jax.random.PRNGKey(0)), data=values)).get_trace(
+    # the seed handler outside the condition: it sees every site's value set, so it splits no key
+    tr = handlers.trace(handlers.seed(handlers.condition(model, data=values), jax.random.PRNGKey(0))).get_trace(
         *args, **kwargs)
     joint = np.zeros(shape)  # summed in numpy: eager JAX would compile an add and a broadcast per site and shape
     log_given = np.zeros(shape[:1]) if given else None
     for name, site in tr.items():
         if site["type"] != "sample":
             continue
+        if not site["is_observed"]:  # every site in ``sites`` and ``given`` is conditioned, so observed
+            raise EnumerationError(f"latent site {name!r} is not one of the enumerated sites "
+                                   f"{[s for s, _ in sites]}: the model's sites changed between runs")
         if given and name in given:
             lp = site["fn"].log_prob(site["value"])  # NumPyro sets a value outside the support to -inf
         else:
@@ -166,7 +183,14 @@ def enumerate_given(model: Callable, given: dict, *args, **kwargs) -> Conditiona
 
 def enumerate_model(model: Callable, *args, **kwargs) -> EnumerationResult:
     """The exact joint, posterior and log evidence over all latent sites of ``model``."""
-    sites = latent_sites(model, *args, **kwargs)
+    return enumerate_over(model, latent_sites(model, *args, **kwargs), *args, **kwargs)
+
+
+def enumerate_over(model: Callable, sites: list[tuple[str, np.ndarray]], *args, **kwargs) -> EnumerationResult:
+    """``enumerate_model`` over ``sites`` already known ((name, support) pairs, as ``latent_sites`` gives, or
+    an earlier result's ``zip(sites, supports)``): the model runs once instead of twice. A latent site the run
+    samples that is not among ``sites`` is an error."""
+    sites = list(sites)
     joint, _ = _joint(model, sites, args, kwargs)
     nan = np.isnan(joint)
     if nan.any():

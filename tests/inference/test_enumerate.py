@@ -8,6 +8,7 @@ import numpyro.distributions as dist
 import pytest
 
 from flatland_ppl.inference import EnumerationError, brute_force, enumerate_given, enumerate_model
+from flatland_ppl.inference.enumerate import enumerate_over, latent_sites
 
 E = {"enumerate": "parallel"}
 
@@ -32,6 +33,28 @@ def test_enumeration_matches_brute_force():
     hand = np.log(pa[:, None, None] * pb[:, :, None] * pc[None, None, :]) + np.asarray(scores)
     np.testing.assert_allclose(exact.log_joint, hand, rtol=1e-12)
     np.testing.assert_allclose(exact.marginal("a"), np.exp(hand).sum(axis=(1, 2)) / np.exp(hand).sum(), rtol=1e-12)
+
+
+def test_enumeration_over_known_sites_is_the_same_and_refuses_a_site_it_was_not_given():
+    scores = jnp.asarray(np.random.default_rng(1).normal(size=(3, 2, 2)))
+    exact = enumerate_model(chain, scores)
+    known = enumerate_over(chain, zip(exact.sites, exact.supports), scores)  # an iterator, as run_exact passes
+    assert known.sites == exact.sites
+    np.testing.assert_array_equal(known.log_joint, exact.log_joint)
+    with pytest.raises(EnumerationError, match="latent site 'c' is not one of the enumerated sites"):
+        enumerate_over(chain, latent_sites(chain, scores)[:2], scores)
+
+
+def test_the_latent_sites_trace_reads_the_supports_without_drawing():
+    seen = []
+
+    def model():
+        a = numpyro.sample("a", dist.Categorical(probs=jnp.array([0.2, 0.8])), infer=E)
+        seen.append(int(a))
+        numpyro.sample("d", dist.DiscreteUniform(3, 5), infer=E)
+
+    assert [(n, list(s)) for n, s in latent_sites(model)] == [("a", [0, 1]), ("d", [3, 4, 5])]
+    assert seen == [0]  # the first value of the support, not a draw
 
 
 def test_given_continuous_sites_share_one_particle_axis():
