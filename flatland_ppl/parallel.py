@@ -114,33 +114,38 @@ def imap_progress(fn: Callable[[Any], Any], jobs: Sequence, *, workers: int | No
     bar = tqdm(total=len(jobs) if total is None else total, initial=initial, desc=desc, unit=unit,
                disable=not progress)
     try:
-        if workers == 1:
-            for job in jobs:
-                if cancel is not None and cancel.is_set():
-                    raise Cancelled("cancelled")
-                yield fn(job)
+        with _results_of(fn, jobs, workers, chunksize, cancel) as results:
+            for out in results:
+                yield out
                 bar.update()
                 if on_result is not None:
                     on_result()
-        elif workers in _WARM:
-            pool = _WARM[workers]
-            try:
-                for out in _results(pool, fn, jobs, chunksize, cancel):
-                    yield out
-                    bar.update()
-                    if on_result is not None:
-                        on_result()
-            except BaseException:  # a job failed or the caller stopped: no later call may share its leftover jobs
-                if _WARM.get(workers) is pool:
-                    del _WARM[workers]
-                    pool.terminate()
-                raise
-        else:
-            with get_context("spawn").Pool(workers) as pool:
-                for out in _results(pool, fn, jobs, chunksize, cancel):
-                    yield out
-                    bar.update()
-                    if on_result is not None:
-                        on_result()
     finally:
         bar.close()
+
+
+@contextlib.contextmanager
+def _results_of(fn: Callable[[Any], Any], jobs: Sequence, workers: int, chunksize: int, cancel) -> Iterator:
+    """The results of ``fn`` on ``jobs``, as they finish: in this process (one worker), on the warm workers of
+    ``warm_pool``, or on a pool of its own, closed at the end."""
+    if workers == 1:
+        yield _in_process(fn, jobs, cancel)
+    elif workers in _WARM:
+        pool = _WARM[workers]
+        try:
+            yield _results(pool, fn, jobs, chunksize, cancel)
+        except BaseException:  # a job failed or the caller stopped: no later call may share its leftover jobs
+            if _WARM.get(workers) is pool:
+                del _WARM[workers]
+                pool.terminate()
+            raise
+    else:
+        with get_context("spawn").Pool(workers) as pool:
+            yield _results(pool, fn, jobs, chunksize, cancel)
+
+
+def _in_process(fn: Callable[[Any], Any], jobs: Sequence, cancel) -> Iterator[Any]:
+    for job in jobs:
+        if cancel is not None and cancel.is_set():
+            raise Cancelled("cancelled")
+        yield fn(job)

@@ -411,6 +411,11 @@ def compute_tables_with_predictions(stim: Stimulus, settings: TableSettings = Ta
 _PREDICTION_PREFIX = "prediction_"
 
 
+def table_steps(stim: Stimulus, settings: TableSettings) -> list[int]:
+    """The decision steps the tables are computed at (every ``settings.stride``-th)."""
+    return list(range(0, stim.n_decisions, settings.stride))
+
+
 def _compute(stim: Stimulus, settings: TableSettings, execution: Execution, cancel: threading.Event | None = None,
              on_result=None) -> tuple[Tables, Predictions | None]:
     workers, cache_dir, progress = execution.workers, execution.cache_dir, execution.progress
@@ -430,7 +435,7 @@ def _compute(stim: Stimulus, settings: TableSettings, execution: Execution, canc
                     tables = Tables(**{k: data[k] for k in Tables._fields})
                     pred = Predictions(*(data[k] for k in pred_keys)) if pred_keys else None
                     return tables, pred
-    steps = list(range(0, stim.n_decisions, settings.stride))
+    steps = table_steps(stim, settings)
     results = run_step_jobs([(stim, t, settings) for t in steps], workers=workers, desc="likelihood tables",
                             progress=progress, cancel=cancel, on_result=on_result)
     ordered = [results[t] for t in steps]
@@ -480,7 +485,6 @@ def wait_for_cache_writes(path: Path | None = None) -> None:
         thread.join()
 
 
-
 def run_step_jobs(jobs: list, *, workers: int | None, desc: str, progress: bool,
                   cancel: threading.Event | None = None, on_result=None) -> dict[int, tuple]:
     """``_step_tables`` of every job, on ``workers`` processes (default: every core), by decision step
@@ -510,7 +514,7 @@ class TablesAhead:
         self._error: BaseException | None = None
         self._thread = None
         self._done = 0  # results arrived
-        self._total = len(range(0, stim.n_decisions, settings.stride))
+        self._total = len(table_steps(stim, settings))
         if worker_count(execution.workers) > 1:
             self._thread = threading.Thread(target=self._run, name="likelihood tables", daemon=True)
             self._thread.start()

@@ -78,6 +78,8 @@ class OutputsAhead:
             self._future = self._executor.submit(_encode, str(self._path))
         except Exception:  # noqa: BLE001 - the viewer encodes it itself
             self._future = None
+            if self._executor is not None:
+                self._executor.shutdown(wait=False, cancel_futures=True)
 
     def video(self) -> bytes | None:
         """The viewer's video of the stimulus, or None if it was not made (the viewer then makes it)."""

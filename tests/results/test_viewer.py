@@ -269,6 +269,21 @@ def test_the_video_encoded_ahead_is_the_viewers_own_and_a_failure_falls_back(tin
     assert skipped.video() is None
 
 
+def test_a_video_that_cannot_be_submitted_shuts_its_process_down(tiny_stimulus_path, monkeypatch):
+    from concurrent.futures import ProcessPoolExecutor
+
+    from flatland_ppl.results.ahead import OutputsAhead
+
+    def refuse(self, *args, **kwargs):
+        raise RuntimeError("cannot start")
+
+    monkeypatch.setattr(ProcessPoolExecutor, "submit", refuse)
+    ahead = OutputsAhead(tiny_stimulus_path)
+    ahead.start_video()
+    assert ahead.video() is None  # the viewer encodes it itself
+    assert ahead._executor._shutdown_thread  # and the executor was shut down, not left open
+
+
 def test_infer_writes_the_page_flatland_view_writes(tiny_stimulus_path, tmp_path):
     out = tmp_path / "run"
     assert main(["infer", str(tiny_stimulus_path), "--out", str(out), *TINY, "--quiet"]) == 0
