@@ -20,18 +20,27 @@ $(JSPSYCH): $(WEB)/package.json $(WEB)/package-lock.json
 	@touch $(JSPSYCH)
 
 setup: $(STAMP) $(JSPSYCH)
+	@$(BYTECODE)
+
+# the project's bytecode, compiled ahead: an editable install compiles none, and where PYTHONDONTWRITEBYTECODE is
+# set (as in many containers) every process, each worker included, compiled the sources again (0.7 s a command)
+BYTECODE = $(PY) -m compileall -q flatland_ppl physics
 
 demo: $(STAMP) $(JSPSYCH)
+	@$(BYTECODE)
 	$(VENV)/bin/flatland demo --out demo_output
 
 # the experiment's browser test drives the system's Chromium (tools/ensure-chromium installs Debian's package)
 test: $(STAMP) $(JSPSYCH)
+	@$(BYTECODE)
 	chromium="$$(tools/ensure-chromium)" && FLATLAND_CHROMIUM="$$chromium" $(PY) -m pytest -q
 
 test-all: $(STAMP) $(JSPSYCH)
+	@$(BYTECODE)
 	chromium="$$(tools/ensure-chromium)" && FLATLAND_CHROMIUM="$$chromium" $(PY) -m pytest -q -m ''
 
 bench: $(STAMP)
+	@$(BYTECODE)
 	$(PY) benchmarks/run_all.py
 
 clean:

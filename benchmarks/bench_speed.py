@@ -140,13 +140,14 @@ print(json.dumps({"steps": len(steps), "seconds": seconds, "seconds_per_step": s
 
 def main(argv=None):
     sys.path.insert(0, str(HERE))
-    from results_io import PACKAGE, head_commit, save_result, worktree
+    from results_io import PACKAGE, compile_bytecode, head_commit, save_result, worktree
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--before", default="ca8f0ee", help="the commit before the change (default ca8f0ee)")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
     before, after = worktree(args.before), ROOT
+    compile_bytecode(after)  # both trees' bytecode compiled (worktree compiles the other's), as make setup does
     commit = head_commit()
     result = {"command": "benchmarks/bench_speed.py " + " ".join(argv if argv is not None else sys.argv[1:]),
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",

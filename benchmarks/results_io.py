@@ -52,12 +52,23 @@ UNCOMMITTED_SHOWN = 20  # at most this many uncommitted files are named in a res
 
 
 def worktree(commit: str) -> Path:
-    """A checkout of ``commit`` (a git worktree in the temporary folder, made once) to run as "before"."""
+    """A checkout of ``commit`` (a git worktree in the temporary folder, made once) to run as "before", its
+    bytecode compiled as ``make setup`` compiles this checkout's (``compile_bytecode``)."""
     path = Path(tempfile.gettempdir()) / f"flatland_before_{commit[:12]}"
     if not path.exists():
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), commit], check=True,
                        capture_output=True)
+    compile_bytecode(path)
     return path
+
+
+def compile_bytecode(root: Path = ROOT) -> None:
+    """Compile the packages' bytecode in the checkout at ``root``, as the Makefile's ``BYTECODE`` does (where
+    PYTHONDONTWRITEBYTECODE is set no process writes it, so every process of a measurement would compile the
+    sources again): "before" and "after" start the same way."""
+    packages = [str(root / name) for name in ("flatland_ppl", "physics") if (root / name).is_dir()]
+    if packages:
+        subprocess.run([sys.executable, "-m", "compileall", "-q", *packages], check=True, capture_output=True)
 
 
 def _git(root: Path, *args: str) -> str | None:

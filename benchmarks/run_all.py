@@ -19,7 +19,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from results_io import state
+from results_io import compile_bytecode, state
 
 HERE = Path(__file__).parent
 ROOT = HERE.parent
@@ -80,6 +80,7 @@ def main(argv=None):
             when = f" at {s.commit}{' (dirty)' if s.dirty else ''}, {s.date}" if s.commit else ""
             print(f"{name:22s} {s.state}{when}\n    {command(name)}")
         return 0
+    compile_bytecode()  # as make bench does: no benchmark's processes compile the sources themselves
     for name in names:
         print("$", command(name), flush=True)
         subprocess.run([sys.executable, str(HERE / BENCHMARKS[name][0]), *BENCHMARKS[name][1:]], check=True, cwd=ROOT)

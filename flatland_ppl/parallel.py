@@ -14,18 +14,34 @@ import os
 import threading
 from multiprocessing import TimeoutError as PoolTimeout
 from multiprocessing import get_context, parent_process
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Iterator, NamedTuple, Sequence
 
 _SETTLED = False
 _WARM: dict[int, Any] = {}  # worker count -> the pool ``warm_pool`` started, for ``imap_progress`` to use
 
 
-def _import_modules(modules: tuple[str, ...]) -> None:
-    """A warm worker's start: import what its jobs will need. A module that fails to import is left for the job
-    that needs it to report (an initializer that raised would make the pool restart its workers for ever)."""
-    for name in modules:
+class WarmStart(NamedTuple):
+    """What a warm worker does before its first job (``warm_pool``): import ``modules``, then, if ``call`` is
+    given (``"module:function"``), call that function with ``args`` (for example to build what the jobs will
+    share: the scene's geometry for the likelihood tables)."""
+
+    modules: tuple[str, ...] = ()
+    call: str | None = None
+    args: tuple = ()
+
+
+def _start_worker(start: WarmStart) -> None:
+    """A warm worker's start. What fails (an import, the call) is left for the job that needs it to report (an
+    initializer that raised would make the pool restart its workers for ever)."""
+    for name in start.modules:
         try:
             importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - see the docstring
+            pass
+    if start.call is not None:
+        try:
+            module, _, function = start.call.partition(":")
+            getattr(importlib.import_module(module), function)(*start.args)
         except Exception:  # noqa: BLE001 - see the docstring
             pass
 
@@ -37,17 +53,19 @@ def worker_count(workers: int | None, n_jobs: int | None = None) -> int:
 
 
 @contextlib.contextmanager
-def warm_pool(workers: int | None, modules: Sequence[str] = ()) -> Iterator[None]:
+def warm_pool(workers: int | None, modules: Sequence[str] | WarmStart = ()) -> Iterator[None]:
     """Within this block, ``imap_progress`` with the same worker count uses processes started now, which import
-    ``modules`` while the caller goes on (for ``flatland infer`` they import the planner, about 1 s each, during
-    the command's own imports and prior check instead of after them). The jobs and their results are the same as
-    without it; the pool is terminated at the end of the block. Does nothing for one worker, inside a worker,
-    or inside another ``warm_pool``."""
+    ``modules`` (or do what a :class:`WarmStart` says) while the caller goes on (for ``flatland infer`` they
+    import the planner and build the scene's geometry, about 0.8 s each, during the command's own imports and
+    prior check instead of before their first job). The jobs and their results are the same as without it; the
+    pool is terminated at the end of the block. Does nothing for one worker, inside a worker, or inside another
+    ``warm_pool``."""
+    start = modules if isinstance(modules, WarmStart) else WarmStart(tuple(modules))
     n = worker_count(workers)
     if n == 1 or parent_process() is not None or _WARM:
         yield
         return
-    pool = get_context("spawn").Pool(n, initializer=_import_modules, initargs=(tuple(modules),))
+    pool = get_context("spawn").Pool(n, initializer=_start_worker, initargs=(start,))
     _WARM[n] = pool
     try:
         yield

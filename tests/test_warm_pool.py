@@ -10,7 +10,7 @@ import pytest
 
 from flatland_ppl import parallel
 from flatland_ppl.cli.infer import warm_pool_modules
-from flatland_ppl.parallel import imap_progress, warm_pool
+from flatland_ppl.parallel import WarmStart, imap_progress, warm_pool
 
 MARKER = "xml.dom.minidom"  # a module that neither the test's jobs nor the worker's start-up import
 
@@ -63,6 +63,30 @@ def test_a_failed_job_raises_and_the_next_call_gets_fresh_workers():
         assert sorted(_run(_square, range(5))) == [0, 1, 4, 9, 16]
 
 
+_WARMED = []
+
+
+def mark_warm(value):
+    _WARMED.append(value)
+
+
+def _warmed(_):
+    return list(_WARMED)
+
+
+def test_a_warm_start_calls_its_function_in_each_worker_before_the_jobs():
+    with warm_pool(2, WarmStart((MARKER,), f"{__name__}:mark_warm", ("ready",))):
+        results = _run(_warmed, range(6)) + _run(_imported_and_pid, range(4))
+    assert results[:6] == [["ready"]] * 6 and all(imported for imported, _ in results[6:])
+    assert _WARMED == []  # in the workers, not here
+
+
+def test_a_warm_start_whose_call_fails_is_left_to_the_jobs():
+    for call in ("no_such_module_for_flatland_tests:f", f"{__name__}:no_such_function", f"{__name__}:mark_warm"):
+        with warm_pool(2, WarmStart((), call, ("too", "many"))):
+            assert sorted(_run(_square, range(4))) == [0, 1, 4, 9]
+
+
 def test_a_module_that_fails_to_import_is_left_to_the_jobs():
     with warm_pool(2, ["no_such_module_for_flatland_tests"]):
         assert sorted(_run(_square, range(4))) == [0, 1, 4, 9]
@@ -82,8 +106,9 @@ def _infer_args(method="enum", stimulus="s.npz"):
 
 
 def test_flatland_infer_warms_the_table_workers_only_where_it_computes_tables_in_a_pool():
-    assert warm_pool_modules(_infer_args("enum")) == ("flatland_ppl.gspi.tables",)
-    assert warm_pool_modules(_infer_args("is")) == ("flatland_ppl.gspi.tables",)
+    for method in ("enum", "is"):  # the planner imported, the stimulus's scene geometry built
+        assert warm_pool_modules(_infer_args(method)) == WarmStart(("flatland_ppl.gspi.tables",),
+                                                                   "flatland_ppl.gspi.tables:warm_worker", ("s.npz",))
     assert warm_pool_modules(_infer_args("smc")) is None  # online SMC starts its own workers
     assert warm_pool_modules(_infer_args("enum", "s.jsonl")) is None
 

@@ -82,8 +82,8 @@ def choose_global_state() -> None:
 
 def run_command(args, fn) -> int:
     """Run one subcommand; user errors become one line on stderr and exit status 2. A subcommand whose parser
-    sets ``warm_pool`` (a function of the arguments: the modules its workers import, or None) gets its worker
-    processes started first, beside its own imports (``parallel.warm_pool``)."""
+    sets ``warm_pool`` (a function of the arguments: the modules its workers import or a ``parallel.WarmStart``,
+    or None) gets its worker processes started first, beside its own imports (``parallel.warm_pool``)."""
     quiet = getattr(args, "quiet", False)
     if quiet:
         os.environ["TQDM_DISABLE"] = "1"  # progress bars, here and in the worker processes

@@ -33,6 +33,7 @@ from flatland_ppl.cli.options import (
     positive,
 )
 from flatland_ppl.errors import UsageError
+from flatland_ppl.parallel import WarmStart
 
 METHODS = ("enum", "smc", "is")
 DESCRIPTION = ("GSPI: infer each agent's goal, the relationship and the strengths from one stimulus, with a NumPyro "
@@ -89,13 +90,14 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     return parser
 
 
-def warm_pool_modules(args) -> tuple[str, ...] | None:
-    """What the worker processes of this run import when they are started ahead (``parallel.warm_pool``): the
-    likelihood tables' planner, for a whole stimulus file (exact enumeration, importance sampling). None for
-    online SMC, which starts its own workers, and for stream files."""
+def warm_pool_modules(args) -> WarmStart | None:
+    """What the worker processes of this run do when they are started ahead (``parallel.warm_pool``): import the
+    likelihood tables' planner and build the stimulus's scene geometry (``tables.warm_worker``), for a whole
+    stimulus file (exact enumeration, importance sampling). None for online SMC, which starts its own workers,
+    and for stream files."""
     if args.method == "smc" or args.stimulus.suffix == ".jsonl":
         return None
-    return ("flatland_ppl.gspi.tables",)
+    return WarmStart(("flatland_ppl.gspi.tables",), "flatland_ppl.gspi.tables:warm_worker", (str(args.stimulus),))
 
 
 def _say_wrote(out: Path, names) -> None:

@@ -246,8 +246,14 @@ def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer,
         p, q = index
         full, row, col, total = _lapse_free_parts(kernel[p], b_i[q], b_j[q])
         cross = row + col
-        return jnp.stack([(1.0 - lapse) ** 2 * full + (1.0 - lapse) * lapse / n_actions * cross
-                          + (lapse / n_actions) ** 2 * total for lapse in levels["lapse"]])
+        out = jnp.stack([(1.0 - lapse) ** 2 * full + (1.0 - lapse) * lapse / n_actions * cross
+                         + (lapse / n_actions) ** 2 * total for lapse in levels["lapse"]])
+        if not noise_major:
+            return out
+        # noise-major: the log, and the kernel's shift added back, here, seen as (L, T, hypotheses): long rows,
+        # no transpose (moving the steps first copies the whole result: 0.35 s for the demo), and no second
+        # buffer of the whole result (the likelihoods before the log: 415 MB of fresh pages for the demo)
+        return (jnp.log(out.reshape(out.shape[:2] + (-1,))) + shift[p][None, :, None]).reshape(out.shape)
 
     # the pairs in batches of as many as keep the largest intermediate (T, X, Y, g, k, h, b) under
     # PAIR_BATCH_CELLS: one batch of all 32 for the online filter's single step (9 ms, against 16 ms in a loop),
@@ -256,13 +262,8 @@ def _noise_step_log_likelihoods(tables: dict, alphas: tuple, observer: Observer,
     batch = int(max(1, min(len(pairs[0]), PAIR_BATCH_CELLS // per_pair)))
     out = jax.lax.map(one, (physics_index, action_index), batch_size=batch)  # (C, L, T, g, X, k, h, Y, l)
     n_lapse, n_steps = len(levels["lapse"]), out.shape[2]
-    if noise_major:
-        # the log, and the kernel's shift added back, in the pairs' own layout seen as (C, L, T, hypotheses): long
-        # rows, and no transpose (moving the steps first copies the whole result: 0.35 s for the demo)
-        shifts = jnp.broadcast_to(shift.reshape(n_beta, 1, 1, n_scale, n_steps),
-                                  (n_beta, n_tau, n_tau_o, n_scale, n_steps))
-        logs = jnp.log(out.reshape(out.shape[:3] + (-1,))) + shifts.reshape(-1, 1, n_steps, 1)
-        return logs.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:])
+    if noise_major:  # already the logs, in the pairs' own layout
+        return out.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:])
     out = jnp.transpose(out.reshape((n_beta, n_tau, n_tau_o, n_scale) + out.shape[1:]), _STEPS_FIRST)
     # steps first, then the log once on the result seen as (T, hypotheses, noise levels): the transpose and the
     # log in one pass (the order the online filter's single step has always used); in the pairs' own

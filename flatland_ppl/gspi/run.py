@@ -59,7 +59,7 @@ def enumerate_checked(prepared: Prepared, likelihood, known: EnumerationResult |
         if known is None:
             result = enumerate_model(mf.model, likelihood)
         else:
-            result = enumerate_over(mf.model, zip(known.sites, known.supports), likelihood)
+            result = enumerate_over(mf.model, known.site_supports(), likelihood)
     except EnumerationError as err:
         raise ModelError(f"{mf.path}: {err}") from None
     expected = prepared.site_names

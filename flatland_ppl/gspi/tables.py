@@ -416,6 +416,20 @@ def table_steps(stim: Stimulus, settings: TableSettings) -> list[int]:
     return list(range(0, stim.n_decisions, settings.stride))
 
 
+def warm_worker(stimulus_path: str) -> None:
+    """A warm worker's head start on the tables of the stimulus file at ``stimulus_path``
+    (``parallel.WarmStart``): its scene's geometry (the all-pairs distance fields and their C form, cached by the
+    scene), which the worker's first step would otherwise build (0.2-0.4 s per worker for the demo, at the start
+    of the tables). A file that does not load is left for the command to report."""
+    from flatland_ppl.agents.planner.compiled import native, native_geometry
+    from flatland_ppl.agents.planner.potentials import geometry
+    from flatland_ppl.physics.stimulus import load_stimulus
+
+    geo = geometry(load_stimulus(stimulus_path).scene)
+    if native.AVAILABLE:
+        native_geometry(geo)
+
+
 def _compute(stim: Stimulus, settings: TableSettings, execution: Execution, cancel: threading.Event | None = None,
              on_result=None) -> tuple[Tables, Predictions | None]:
     workers, cache_dir, progress = execution.workers, execution.cache_dir, execution.progress

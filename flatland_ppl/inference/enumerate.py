@@ -41,6 +41,10 @@ class EnumerationResult(NamedTuple):
     log_evidence: float  # log p(x)
     posterior: np.ndarray  # (K_1, ..., K_n) p(z | x)
 
+    def site_supports(self) -> list[tuple[str, np.ndarray]]:
+        """(name, support) of each site, as ``latent_sites`` gives them (for ``enumerate_over``)."""
+        return list(zip(self.sites, self.supports))
+
     def marginal(self, site: str) -> np.ndarray:
         k = self.sites.index(site)
         axes = tuple(a for a in range(len(self.sites)) if a != k)
@@ -62,7 +66,22 @@ def latent_sites(model: Callable, *args, **kwargs) -> list[tuple[str, np.ndarray
 
 
 def _latent_sites(model, args, kwargs, given=frozenset()) -> list[tuple[str, np.ndarray]]:
-    tr = handlers.trace(handlers.seed(handlers.substitute(model, substitute_fn=_first_support_value),
+    supports: dict[str, np.ndarray] = {}
+
+    def first_support_value(msg) -> jnp.ndarray | None:
+        """The first value of an enumerable latent site's support (None for any other message: those are
+        sampled). Only the sites' distributions are read from this trace, and with no value left to draw the
+        seed handler splits no key: lowering JAX's random number programs was most of a model file's first
+        trace. Each support is kept for the check below, which then enumerates it no second time."""
+        fn = msg.get("fn")
+        if (msg["type"] != "sample" or msg["is_observed"] or msg["value"] is not None
+                or not getattr(fn, "has_enumerate_support", False) or msg["infer"].get("enumerate") != "parallel"
+                or fn.batch_shape != ()):
+            return None
+        supports[msg["name"]] = support = np.asarray(fn.enumerate_support(expand=False)).reshape(-1)
+        return jnp.asarray(support[0])
+
+    tr = handlers.trace(handlers.seed(handlers.substitute(model, substitute_fn=first_support_value),
                                       jax.random.PRNGKey(0))).get_trace(*args, **kwargs)
     out = []
     for name, site in tr.items():
@@ -77,7 +96,9 @@ def _latent_sites(model, args, kwargs, given=frozenset()) -> list[tuple[str, np.
                              "infer={'enumerate': 'parallel'} to its numpyro.sample")
         if fn.batch_shape != ():
             raise EnumerationError(f"latent site {name!r} has batch shape {fn.batch_shape}; use one scalar site each")
-        support = np.asarray(fn.enumerate_support(expand=False)).reshape(-1)
+        support = supports.get(name)  # not read above if a handler inside the model set its value
+        if support is None:
+            support = np.asarray(fn.enumerate_support(expand=False)).reshape(-1)
         out.append((name, support))
     missing = sorted(set(given) - {name for name, site in tr.items() if site["type"] == "sample"})
     if missing:
@@ -85,18 +106,6 @@ def _latent_sites(model, args, kwargs, given=frozenset()) -> list[tuple[str, np.
     if not out and not given:
         raise EnumerationError("the model has no latent sample sites")
     return out
-
-
-def _first_support_value(msg) -> jnp.ndarray | None:
-    """The first value of an enumerable latent site's support (None for any other message: those are sampled).
-    Only the sites' distributions are read from this trace, and with no value left to draw the seed handler
-    splits no key: lowering JAX's random number programs was most of a model file's first trace."""
-    fn = msg.get("fn")
-    if (msg["type"] != "sample" or msg["is_observed"] or msg["value"] is not None
-            or not getattr(fn, "has_enumerate_support", False) or msg["infer"].get("enumerate") != "parallel"
-            or fn.batch_shape != ()):
-        return None
-    return jnp.asarray(np.asarray(fn.enumerate_support(expand=False)).reshape(-1)[0])
 
 
 def _joint(model, sites, args, kwargs, given: dict | None = None):
@@ -188,7 +197,7 @@ def enumerate_model(model: Callable, *args, **kwargs) -> EnumerationResult:
 
 def enumerate_over(model: Callable, sites: list[tuple[str, np.ndarray]], *args, **kwargs) -> EnumerationResult:
     """``enumerate_model`` over ``sites`` already known ((name, support) pairs, as ``latent_sites`` gives, or
-    an earlier result's ``zip(sites, supports)``): the model runs once instead of twice. A latent site the run
+    an earlier result's ``site_supports()``): the model runs once instead of twice. A latent site the run
     samples that is not among ``sites`` is an error."""
     sites = list(sites)
     joint, _ = _joint(model, sites, args, kwargs)

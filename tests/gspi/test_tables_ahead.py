@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flatland_ppl import parallel
-from flatland_ppl.errors import ModelError
+from flatland_ppl.errors import ModelError, StimulusError
 from flatland_ppl.gspi import tables as tables_module
 from flatland_ppl.gspi.run import run_exact
 from flatland_ppl.gspi.tables import TablesAhead, TableSettings, compute_tables_with_predictions
@@ -101,3 +101,22 @@ def test_a_model_file_that_fails_its_check_cancels_the_tables_started_beside_it(
         run_exact(tiny_stimulus, path, budget=SearchBudget(**TINY_BUDGET),
                   execution=Execution(workers=2, progress=False))
     assert cancelled == [True]
+
+
+def test_a_warm_worker_builds_the_scenes_geometry_and_the_tables_are_the_same(tiny_stimulus, tiny_tables, tmp_path):
+    from flatland_ppl.agents.planner.compiled import native
+    from flatland_ppl.agents.planner.potentials import geometry
+    from flatland_ppl.physics.stimulus import load_stimulus, save_stimulus
+
+    path = save_stimulus(tmp_path / "s.npz", tiny_stimulus)
+    geometry.cache_clear()
+    tables_module.warm_worker(str(path))
+    assert geometry.cache_info().currsize == 1
+    geo = geometry(load_stimulus(path).scene)  # the scene as a job unpickles it: the same cached geometry
+    assert geometry.cache_info().hits == 1 and (getattr(geo, "_native", None) is not None) == native.AVAILABLE
+    with pytest.raises(StimulusError, match="file does not exist"):  # the warm start swallows it: the command
+        tables_module.warm_worker(str(tmp_path / "missing.npz"))
+    start = parallel.WarmStart(("flatland_ppl.gspi.tables",), "flatland_ppl.gspi.tables:warm_worker", (str(path),))
+    with parallel.warm_pool(2, start):
+        ahead = TablesAhead(tiny_stimulus, SETTINGS, Execution(workers=2, progress=False))
+        _same(ahead.result(), tiny_tables)

@@ -6,6 +6,7 @@ import numpy as np
 import numpyro
 import numpyro.distributions as dist
 import pytest
+from numpyro import handlers
 
 from flatland_ppl.inference import EnumerationError, brute_force, enumerate_given, enumerate_model
 from flatland_ppl.inference.enumerate import enumerate_over, latent_sites
@@ -38,8 +39,10 @@ def test_enumeration_matches_brute_force():
 def test_enumeration_over_known_sites_is_the_same_and_refuses_a_site_it_was_not_given():
     scores = jnp.asarray(np.random.default_rng(1).normal(size=(3, 2, 2)))
     exact = enumerate_model(chain, scores)
-    known = enumerate_over(chain, zip(exact.sites, exact.supports), scores)  # an iterator, as run_exact passes
+    known = enumerate_over(chain, zip(exact.sites, exact.supports), scores)  # an iterator is taken too
     assert known.sites == exact.sites
+    assert [name for name, _ in exact.site_supports()] == list(exact.sites)
+    np.testing.assert_array_equal(enumerate_over(chain, exact.site_supports(), scores).log_joint, exact.log_joint)
     np.testing.assert_array_equal(known.log_joint, exact.log_joint)
     with pytest.raises(EnumerationError, match="latent site 'c' is not one of the enumerated sites"):
         enumerate_over(chain, latent_sites(chain, scores)[:2], scores)
@@ -55,6 +58,15 @@ def test_the_latent_sites_trace_reads_the_supports_without_drawing():
 
     assert [(n, list(s)) for n, s in latent_sites(model)] == [("a", [0, 1]), ("d", [3, 4, 5])]
     assert seen == [0]  # the first value of the support, not a draw
+
+
+def test_the_latent_sites_trace_reads_a_support_a_handler_inside_the_model_set_a_value_for():
+    def model():
+        inner = handlers.substitute(lambda: numpyro.sample("a", dist.Categorical(probs=jnp.array([0.5, 0.5])),
+                                                           infer=E), data={"a": 1})
+        inner()
+
+    assert [(n, list(s)) for n, s in latent_sites(model)] == [("a", [0, 1])]
 
 
 def test_given_continuous_sites_share_one_particle_axis():

@@ -72,3 +72,19 @@ def test_noise_levels_given_as_integers_are_floats():
 
     out = noise_combinations(OBSERVER, {"beta": (5, 20)})
     assert out["beta"].dtype == np.float64 and out["beta"].tolist() == [5.0, 20.0]
+
+
+def test_the_noise_major_layout_holds_the_same_logs_as_the_steps_first_one(synthetic_tables):
+    """The contraction takes the log (and adds the kernel's shift back) inside its map over the noise pairs for
+    the noise-major layout, after it for the steps-first one: the same values but for the last bit of a few
+    (XLA's vectorised log rounds a few elements differently by their place in the array: 72 of 115,200 here,
+    before that change as after it; on the demo the noise-major values were bit-identical before and after)."""
+    from flatland_ppl.gspi.contraction import noise_major_step_log_likelihoods, ordered_noise_grids, steps_first
+
+    tables = tables_of(synthetic_tables)
+    grids = {"lapse": (0.0, 0.2), "beta": (5.0, 40.0), "action_temperature": (0.05, 0.5),
+             "objective_temperature": (0.1, 0.3)}
+    major, total = noise_major_step_log_likelihoods(tables, ALPHAS, OBSERVER, grids)
+    first = np.asarray(noisy_step_log_likelihoods(tables, ALPHAS, OBSERVER, grids))
+    np.testing.assert_allclose(np.asarray(steps_first(major, ordered_noise_grids(grids))), first, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(np.asarray(total), first.sum(axis=0), rtol=1e-12)
