@@ -5,7 +5,7 @@ STAMP := $(VENV)/.installed
 WEB := flatland_ppl/experiment/web
 JSPSYCH := $(WEB)/node_modules/.package-lock.json
 
-.PHONY: demo test test-all bench setup clean figures
+.PHONY: demo test test-all bench setup bytecode clean figures
 
 $(STAMP): pyproject.toml setup.py physics/native_build.py $(wildcard physics/native/*.c physics/native/*.h)
 	@test -x $(PY) || "$$(tools/find-python)" -m venv $(VENV)
@@ -19,28 +19,24 @@ $(JSPSYCH): $(WEB)/package.json $(WEB)/package-lock.json
 	npm ci --prefix $(WEB) --no-audit --no-fund --loglevel=error
 	@touch $(JSPSYCH)
 
-setup: $(STAMP) $(JSPSYCH)
-	@$(BYTECODE)
-
 # the project's bytecode, compiled ahead: an editable install compiles none, and where PYTHONDONTWRITEBYTECODE is
 # set (as in many containers) every process, each worker included, compiled the sources again (0.7 s a command)
-BYTECODE = $(PY) -m compileall -q flatland_ppl physics
+bytecode: $(STAMP)
+	@$(PY) -m compileall -q flatland_ppl physics
 
-demo: $(STAMP) $(JSPSYCH)
-	@$(BYTECODE)
+setup: $(STAMP) $(JSPSYCH) bytecode
+
+demo: setup
 	$(VENV)/bin/flatland demo --out demo_output
 
 # the experiment's browser test drives the system's Chromium (tools/ensure-chromium installs Debian's package)
-test: $(STAMP) $(JSPSYCH)
-	@$(BYTECODE)
+test: setup
 	chromium="$$(tools/ensure-chromium)" && FLATLAND_CHROMIUM="$$chromium" $(PY) -m pytest -q
 
-test-all: $(STAMP) $(JSPSYCH)
-	@$(BYTECODE)
+test-all: setup
 	chromium="$$(tools/ensure-chromium)" && FLATLAND_CHROMIUM="$$chromium" $(PY) -m pytest -q -m ''
 
-bench: $(STAMP)
-	@$(BYTECODE)
+bench: bytecode
 	$(PY) benchmarks/run_all.py
 
 clean:

@@ -63,7 +63,7 @@ def worktree(commit: str) -> Path:
 
 
 def compile_bytecode(root: Path = ROOT) -> None:
-    """Compile the packages' bytecode in the checkout at ``root``, as the Makefile's ``BYTECODE`` does (where
+    """Compile the packages' bytecode in the checkout at ``root``, as the Makefile's ``bytecode`` target does (where
     PYTHONDONTWRITEBYTECODE is set no process writes it, so every process of a measurement would compile the
     sources again): "before" and "after" start the same way."""
     packages = [str(root / name) for name in ("flatland_ppl", "physics") if (root / name).is_dir()]
