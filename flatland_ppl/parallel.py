@@ -31,8 +31,10 @@ class WarmStart(NamedTuple):
 
 
 def _start_worker(start: WarmStart) -> None:
-    """A warm worker's start. What fails (an import, the call) is left for the job that needs it to report (an
-    initializer that raised would make the pool restart its workers for ever)."""
+    """A worker's start (every pool of ``warm_pool`` and ``imap_progress``): the collector's schedule
+    (``collect_less_often``), then what ``start`` says. What fails (an import, the call) is left for the job that
+    needs it to report (an initializer that raised would make the pool restart its workers for ever)."""
+    collect_less_often()
     for name in start.modules:
         try:
             importlib.import_module(name)
@@ -75,18 +77,37 @@ def warm_pool(workers: int | None, modules: Sequence[str] | WarmStart = ()) -> I
         pool.join()
 
 
+# the cyclic garbage collector's thresholds in the processes the project owns (``collect_less_often``); CPython's
+# are (700, 10, 10)
+COLLECTOR_THRESHOLDS = (50_000, 20, 100)
+
+
+def collect_less_often() -> None:
+    """In a process the project owns (the ``flatland`` command, a worker): the cyclic garbage collector's young
+    collection every 50,000 net allocations of container objects instead of CPython's 700, the older ones rarer
+    too (``COLLECTOR_THRESHOLDS``). The planner, the imports and JAX's tracing allocate millions of tuples, lists
+    and dicts, nearly all freed by reference counting; at CPython's schedule the collector ran about 1,300 times
+    for the demo's tables, 18 % of their time even with ``settle_worker_heap``'s freeze, and took 1.0 s of
+    ``flatland infer``'s own process. Results do not depend on it; garbage in reference cycles only waits longer
+    to be freed. A threshold already higher is kept; a disabled collector stays disabled. Library callers'
+    processes keep their own schedule: only the command line and the worker processes call this."""
+    gc.set_threshold(*(max(now, wanted) for now, wanted in zip(gc.get_threshold(), COLLECTOR_THRESHOLDS)))
+
+
 def settle_worker_heap() -> None:
     """In a worker process, once (after its first job: the imports, scene geometry and compiled planner are
-    built): collect, then freeze what is alive out of the cyclic garbage collector's reach. The planner
-    allocates millions of short-lived tuples and sets; every full collection walked the whole heap again (about
-    a tenth of a step's tables). Frozen objects are still freed by reference counting. Does nothing in the
-    main process, whose heap is the user's."""
+    built): collect, then freeze what is alive out of the cyclic garbage collector's reach, and collect less
+    often (``collect_less_often``, for workers of pools started elsewhere). The planner allocates millions of
+    short-lived tuples and sets; every full collection walked the whole heap again (about a tenth of a step's
+    tables). Frozen objects are still freed by reference counting. Does nothing in the main process, whose heap
+    is the user's."""
     global _SETTLED
     if _SETTLED or parent_process() is None:
         return
     _SETTLED = True
     gc.collect()
     gc.freeze()
+    collect_less_often()
 
 
 class Cancelled(Exception):
@@ -158,7 +179,7 @@ def _results_of(fn: Callable[[Any], Any], jobs: Sequence, workers: int, chunksiz
                 pool.terminate()
             raise
     else:
-        with get_context("spawn").Pool(workers) as pool:
+        with get_context("spawn").Pool(workers, initializer=_start_worker, initargs=(WarmStart(),)) as pool:
             yield _results(pool, fn, jobs, chunksize, cancel)
 
 

@@ -25,7 +25,7 @@ from flatland_ppl.cli.options import HelpFormatter
 from flatland_ppl.cli.view import add_view
 from flatland_ppl.cli.world import add_import, add_layouts, add_render, add_simulate
 from flatland_ppl.errors import FlatlandError
-from flatland_ppl.parallel import warm_pool
+from flatland_ppl.parallel import collect_less_often, warm_pool
 
 EXIT_USAGE = 2
 
@@ -127,7 +127,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def entry() -> None:
-    """The ``flatland`` command (and ``python -m flatland_ppl.cli``): ``main``, then ``exit_promptly``."""
+    """The ``flatland`` command (and ``python -m flatland_ppl.cli``): the collector's schedule of the project's
+    own processes (``parallel.collect_less_often``), ``main``, then ``exit_promptly``."""
+    collect_less_often()
     exit_promptly(main())
 
 
