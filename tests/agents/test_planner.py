@@ -97,6 +97,43 @@ def test_sample_point_equals_sample():
         np.testing.assert_allclose(fast_list, expected, rtol=1e-12, atol=1e-9)
 
 
+
+def test_one_point_lookups_are_the_array_lookups_bit_for_bit():
+    """``corner_of`` and ``sample_at`` (one point, Python floats) against ``_corner`` and ``sample`` (arrays), at
+    random points, on cell centres and edges, and outside the room (clipped): every bit the same."""
+    scene = _scene(SPLIT, ((4.0, 12.0), (15.0, 8.0), (7.0, 6.0)))
+    dmap = distance_map(scene)
+    field = dmap.field_to_point((7.3, 4.2))
+    rng = np.random.default_rng(2)
+    grid = [(0.25 + 0.5 * k, 0.5 * k) for k in range(41)]  # centres and edges of the cells
+    pts = np.concatenate([rng.uniform(-1.0, 21.0, size=(300, 2)), np.array(grid), np.array([[0.0, 0.0], [20.0, 20.0]])])
+    (i0, j0), (wy, wx) = dmap._corner(pts)
+    for k, (x, y) in enumerate(pts):
+        assert dmap.corner_of(float(x), float(y)) == (int(i0[k]), int(j0[k]), float(wy[k]), float(wx[k]))
+    expected = dmap.sample(field, pts)
+    got = np.array([dmap.sample_at(field, float(x), float(y)) for x, y in pts])
+    assert np.array_equal(got, expected)
+
+
+def test_a_point_field_is_the_mix_of_its_four_cells_and_its_rows_are_its_array():
+    from flatland_ppl.agents.planner.potentials import FieldRows
+
+    scene = _scene(SPLIT, ((4.0, 12.0), (15.0, 8.0), (7.0, 6.0)))
+    dmap = distance_map(scene)
+    p = (7.3, 4.2)
+    (i0, j0), (wy, wx) = dmap._corner(np.array([p]))
+    i0, j0, wy, wx = int(i0[0]), int(j0[0]), float(wy[0]), float(wx[0])
+    mix = np.zeros(dmap.free.size)
+    for di, dj, w in ((0, 0, (1 - wy) * (1 - wx)), (0, 1, (1 - wy) * wx), (1, 0, wy * (1 - wx)), (1, 1, wy * wx)):
+        mix += w * dmap.all_pairs[(i0 + di) * dmap.nx + (j0 + dj)]
+    assert np.array_equal(dmap.field_to_point(p), mix.reshape(dmap.ny, dmap.nx))
+    geo = geometry(scene)
+    rows, bias = geo.point_field(p)
+    assert isinstance(rows, FieldRows) and rows._rows is None  # no rows until a Python look-up asks for them
+    assert bias == dmap.sample(rows.array, [p])[0]
+    assert sample_point(dmap, rows, 12.0, 9.0) == sample_point(dmap, rows.array.tolist(), 12.0, 9.0)
+    assert rows._rows == rows.array.tolist() and len(rows) == dmap.ny
+
 @pytest.mark.parametrize("p", [(7.3, 4.2), (10.0, 10.0), (3.1, 16.9), (12.6, 7.75)])
 def test_point_field_is_zero_at_its_point_and_grows_with_distance(p):
     scene = _scene()

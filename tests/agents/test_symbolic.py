@@ -94,7 +94,7 @@ def test_memoised_successors_are_the_successors_and_plans_do_not_depend_on_the_m
         problem = symbolic.Problem(actor, facts, goal=frozenset(), movable=movable, n_landmarks=n_landmarks,
                                    entities=entities)
         assert cached == tuple(symbolic.successors(problem, facts))
-        with_ids = symbolic._SUCCESSOR_IDS[context, facts]
+        with_ids = symbolic._SUCCESSOR_IDS[context][facts]
         assert tuple((op, nxt) for op, nxt, _ in with_ids) == cached
         assert all(symbolic._OP_IDS[op] == k for op, _, k in with_ids)
 
@@ -135,3 +135,86 @@ def test_searches_sharing_one_uniform_cost_search_return_the_plans_of_their_own_
                     unfound += own is None
                 assert len(cost.searches) == 1  # one search served every goal
     assert compared == 2 * 4 * 2 * len(goals) and found > 50 and unfound > 20
+
+
+
+def test_hindering_plans_read_from_the_shared_search_are_those_of_their_own_searches():
+    """Hindering goals ("away" / "blocked"), read from the shared search without the goal, in any order, with
+    ties and free operators, under the expansion limit and past it: each plan (or None) is its own search's."""
+    import random
+    import zlib
+
+    from flatland_ppl.agents.planner import symbolic
+
+    def price(op: SubGoal, facts) -> float:
+        return 0.5 * (zlib.crc32(repr(op).encode()) % 4)
+
+    facts_kinds = ("away", "blocked")
+    goals = [frozenset({(kind, e, where)}) for kind in facts_kinds for e in (OTHER, BALL) for where in (-1, 0, 2)]
+    starts = [frozenset(), frozenset({("near", AGENT, BALL), ("held", AGENT, BALL), ("on", OTHER, 2)}),
+              frozenset({("near", AGENT, OTHER), ("near", OTHER, AGENT)})]
+    rng = random.Random(1)
+    read = []
+    original = symbolic._hindering_plan
+
+    def counting(*args):
+        plan = original(*args)
+        read.append(plan is not symbolic._UNDECIDED)
+        return plan
+
+    symbolic._hindering_plan = counting
+    try:
+        for facts in starts:
+            for limit in (0, 3, 12, 20000):
+                def cost(op, facts):
+                    return price(op, facts)
+                cost.successor_costs, cost.searches = {}, {}
+                order = goals[:]
+                rng.shuffle(order)
+                for k, goal in enumerate(order):
+                    if k == len(order) // 2:  # the shared search, part-way, also serves a goal of its own
+                        own_goal = Problem(AGENT, facts, goal=frozenset({("on", BALL, 1)}), movable=(OTHER, BALL),
+                                           entities=ENTS)
+                        assert astar(own_goal, cost, max_expansions=limit) == astar(own_goal, price,
+                                                                                     max_expansions=limit)
+                    p = Problem(AGENT, facts, goal=goal, movable=(OTHER, BALL), entities=ENTS, hinder=True)
+                    assert astar(p, cost, max_expansions=limit) == astar(p, price, max_expansions=limit), (
+                        facts, limit, goal)
+    finally:
+        symbolic._hindering_plan = original
+    assert sum(read) > 40 and not all(read)  # most read from the shared search, some left to their own
+
+def test_a_shared_search_without_kept_costs_and_one_past_the_memo_limit_return_the_same_plans(monkeypatch):
+    """The shared search's two paths (a cost function that keeps no operator costs; a memo cleared mid-search when
+    it passes ``_SUCCESSORS_MAX``) give the plans of a search of its own."""
+    from flatland_ppl.agents.planner import symbolic
+
+    def price(op: SubGoal, facts) -> float:
+        return 0.25 + 0.5 * (len(repr(op)) % 3)
+
+    class Clearings(dict):
+        clearings = 0
+
+        def clear(self):
+            type(self).clearings += 1
+            super().clear()
+
+    goals = [frozenset({("on", e, lm)}) for e in ENTS for lm in range(4)] + [frozenset({("near", AGENT, BALL)})]
+    starts = [frozenset(), frozenset({("near", AGENT, BALL), ("held", AGENT, BALL)})]
+    for limit in (None, 5):
+        if limit is not None:
+            monkeypatch.setattr(symbolic, "_SUCCESSORS_MAX", limit)
+            monkeypatch.setattr(symbolic, "_SUCCESSOR_IDS", Clearings())
+            monkeypatch.setattr(symbolic, "_SUCCESSOR_ID_COUNT", 0)
+        for facts in starts:
+            def shared(op, facts):
+                return price(op, facts)
+            shared.searches = {}  # shares a search, keeps no operator costs
+            if limit is not None:
+                shared.successor_costs = {}
+            for goal in goals:
+                p = Problem(AGENT, facts, goal=goal, movable=(OTHER, BALL), entities=ENTS)
+                assert astar(p, shared) == astar(p, price), (limit, facts, goal)
+            assert len(shared.searches) == 1
+        if limit is not None:
+            assert symbolic._SUCCESSOR_IDS.clearings >= 2  # the memo was cleared on the way, more than once

@@ -189,6 +189,20 @@ def test_near_holds_up_to_the_reach_gap_inclusive():
     assert ("near", ORANGE, PURPLE) not in symbolic_facts(scene, apart, FREE)
 
 
+
+def test_the_facts_of_a_state_are_memoised_for_the_last_eight_states(monkeypatch):
+    monkeypatch.setattr(P, "_FACTS", {})
+    scene = _scene()
+    touching = _pos((6.0, 10.0), (8.25, 10.0), (10.0, 4.0))
+    held = np.array([BALL, -1])
+    first = symbolic_facts(scene, touching, held)
+    assert first == P._facts_of(scene, touching, held)
+    assert symbolic_facts(scene, touching.tolist(), [BALL, -1]) is first  # the same state, as lists
+    assert symbolic_facts(scene, touching, FREE) == P._facts_of(scene, touching, FREE) != first  # another grip
+    for k in range(8):
+        symbolic_facts(scene, _pos((6.0, 10.0), (8.25, 10.0), (10.0, 5.0 + k)), held)
+    assert symbolic_facts(scene, touching, held) is not first and symbolic_facts(scene, touching, held) == first
+
 # -- potentials: helping and own goals ------------------------------------------------------------------------------
 
 

@@ -59,13 +59,15 @@ _FIELDS: dict = {}  # id(field list) -> (the list, its array, the pointer): the 
 
 
 def _field(field) -> tuple:
-    """A field (the geometry's list of rows) as a C array, converted once per field object (the entry keeps the
-    list alive, so its id is not reused while cached)."""
+    """A field (the geometry's rows: a list, or a :class:`~potentials.FieldRows`, whose array is used as it is) as
+    a C array, converted once per field object (the entry keeps the field alive, so its id is not reused while
+    cached)."""
     hit = _FIELDS.get(id(field))
     if hit is None:
         if len(_FIELDS) >= 512:
             _FIELDS.clear()
-        arr = np.ascontiguousarray(np.asarray(field, dtype=np.float64))
+        arr = field.array if isinstance(field, P.FieldRows) else np.asarray(field, dtype=np.float64)
+        arr = np.ascontiguousarray(arr, dtype=np.float64)
         hit = _FIELDS[id(field)] = (field, arr, native.ffi.from_buffer("double[]", arr))
     return hit[1:]
 

@@ -78,8 +78,7 @@ class DistanceMap:
 
     def field_to_point(self, point) -> np.ndarray:
         """Distance to a point: the interpolated mix of the fields of its four neighbouring cells."""
-        (i0, j0), (wy, wx) = self._corner(np.asarray(point, dtype=float)[None])
-        i0, j0, wy, wx = int(i0[0]), int(j0[0]), float(wy[0]), float(wx[0])
+        i0, j0, wy, wx = self.corner_of(float(point[0]), float(point[1]))
         ap = self.all_pairs
         out = np.zeros(self.free.size)
         for di, dj, w in ((0, 0, (1 - wy) * (1 - wx)), (0, 1, (1 - wy) * wx), (1, 0, wy * (1 - wx)), (1, 1, wy * wx)):
@@ -95,6 +94,21 @@ class DistanceMap:
         gy = np.clip(points[:, 1] / h - 0.5, 0, self.ny - 1 - 1e-9)
         j0, i0 = np.minimum(gx.astype(int), self.nx - 2), np.minimum(gy.astype(int), self.ny - 2)
         return (i0, j0), (gy - i0, gx - j0)
+
+    def corner_of(self, x: float, y: float) -> tuple[int, int, float, float]:
+        """``_corner`` of one point as Python numbers (the same arithmetic): (i0, j0, wy, wx)."""
+        h = self.resolution
+        gx = min(max(x / h - 0.5, 0.0), self.nx - 1 - 1e-9)
+        gy = min(max(y / h - 0.5, 0.0), self.ny - 1 - 1e-9)
+        j0, i0 = min(int(gx), self.nx - 2), min(int(gy), self.ny - 2)
+        return i0, j0, gy - i0, gx - j0
+
+    def sample_at(self, field: np.ndarray, x: float, y: float) -> float:
+        """``sample`` at one point, bit for bit (the same products in the same order, in Python floats)."""
+        i0, j0, wy, wx = self.corner_of(x, y)
+        f00, f01 = float(field[i0, j0]), float(field[i0, j0 + 1])
+        f10, f11 = float(field[i0 + 1, j0]), float(field[i0 + 1, j0 + 1])
+        return f00 * (1 - wy) * (1 - wx) + f01 * (1 - wy) * wx + f10 * wy * (1 - wx) + f11 * wy * wx
 
     def sample(self, field: np.ndarray, points) -> np.ndarray:
         """Bilinear interpolation of ``field`` at ``points`` of shape (k, 2); returns (k,)."""

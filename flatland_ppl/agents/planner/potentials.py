@@ -63,7 +63,7 @@ class Geometry:
     def to_landmark(self, k: int, p) -> float:
         return sample_point(self.dmap, self.landmark_fields[k], p[0], p[1])
 
-    def point_field(self, p) -> tuple[list, float]:
+    def point_field(self, p) -> tuple[FieldRows, float]:
         """A field toward point p and its own value at p (subtracted so the distance at p is 0); memoised by the
         point (the potentials of one state ask for the fields toward the same entities' positions)."""
         key = (float(p[0]), float(p[1]))
@@ -71,9 +71,29 @@ class Geometry:
         if hit is None:
             if len(self._point_fields) >= 256:
                 self._point_fields.clear()
-            field = self.dmap.field_to_point(p)
-            hit = self._point_fields[key] = (field.tolist(), float(self.dmap.sample(field, [p])[0]))
+            field = self.dmap.field_to_point(key)
+            hit = self._point_fields[key] = (FieldRows(field), self.dmap.sample_at(field, *key))
         return hit
+
+
+class FieldRows:
+    """A field's rows as lists of Python floats, for ``sample_point`` (the Python planner's look-ups), made from
+    ``array`` on first use: the compiled planner reads the array itself, and most fields never need the rows."""
+
+    __slots__ = ("_rows", "array")
+
+    def __init__(self, array: np.ndarray):
+        self.array = array
+        self._rows = None
+
+    def __getitem__(self, i):
+        rows = self._rows
+        if rows is None:
+            rows = self._rows = self.array.tolist()
+        return rows[i]
+
+    def __len__(self) -> int:
+        return len(self.array)
 
 
 @lru_cache(maxsize=64)
@@ -196,8 +216,23 @@ def _plan_shape(plan: list[SubGoal], actor: int, goal: Goal, objects=()) -> tupl
     return actor if goal.entity == actor else mover, -1, goal.target if goal.entity == actor else goal.entity
 
 
+_FACTS: dict = {}  # (scene, positions, attached) -> the facts of that state (the last few states)
+_FACTS_KEPT = 8
+
+
 def symbolic_facts(scene: SceneSpec, positions, attached) -> frozenset:
-    """On / Reachable (near) / Attached (held) facts of a physical state."""
+    """On / Reachable (near) / Attached (held) facts of a physical state, memoised: every symbolic plan of a step
+    starts from the facts of one state."""
+    key = (scene, np.asarray(positions, dtype=float).tobytes(), np.asarray(attached, dtype=np.int64).tobytes())
+    facts = _FACTS.get(key)
+    if facts is None:
+        if len(_FACTS) >= _FACTS_KEPT:
+            _FACTS.pop(next(iter(_FACTS)))
+        facts = _FACTS[key] = _facts_of(scene, positions, attached)
+    return facts
+
+
+def _facts_of(scene: SceneSpec, positions, attached) -> frozenset:
     facts = set()
     pos = np.asarray(positions)
     for e in range(len(scene.entities)):

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from typing import Callable, Iterable
 
 Fact = tuple
@@ -135,7 +136,8 @@ _SUCCESSORS: dict = {}
 _SUCCESSORS_MAX = 200_000
 _OP_IDS: dict = {}  # SubGoal -> an integer: a cost function's values are kept by it (hashing an int is cheap)
 _NEXT_OP_ID = itertools.count()  # never reused, so a cost kept under an id cleared from _OP_IDS is never misread
-_SUCCESSOR_IDS: dict = {}  # (context, facts) -> the successors with their operators' ids
+_SUCCESSOR_IDS: dict = {}  # context -> {facts -> the successors with their operators' ids}
+_SUCCESSOR_ID_COUNT = 0  # the facts kept in _SUCCESSOR_IDS, over every context
 
 
 def _successors_cached(problem: Problem, context: tuple, facts: frozenset) -> tuple:
@@ -150,16 +152,29 @@ def _successors_cached(problem: Problem, context: tuple, facts: frozenset) -> tu
     return out
 
 
-def _op_ids(problem: Problem, context: tuple, facts: frozenset) -> tuple:
-    """The successors of ``facts`` as (operator, next facts, the operator's id), memoised as they are."""
-    key = (context, facts)
-    out = _SUCCESSOR_IDS.get(key)
+def _successor_ids_of(context: tuple) -> dict:
+    """The memo of ``_op_ids`` for one context (a search looks it up once, then each facts by itself)."""
+    table = _SUCCESSOR_IDS.get(context)
+    if table is None:
+        table = _SUCCESSOR_IDS[context] = {}
+    return table
+
+
+def _op_ids(problem: Problem, context: tuple, facts: frozenset, table: dict | None = None) -> tuple:
+    """The successors of ``facts`` as (operator, next facts, the operator's id), memoised as they are (in
+    ``table``, the context's memo from ``_successor_ids_of``, when the caller holds it)."""
+    global _SUCCESSOR_ID_COUNT
+    if table is None:
+        table = _successor_ids_of(context)
+    out = table.get(facts)
     if out is None:
-        if len(_SUCCESSOR_IDS) >= _SUCCESSORS_MAX or len(_OP_IDS) >= _SUCCESSORS_MAX:
+        if _SUCCESSOR_ID_COUNT >= _SUCCESSORS_MAX or len(_OP_IDS) >= _SUCCESSORS_MAX:
             _OP_IDS.clear()
-            _SUCCESSOR_IDS.clear()
-        out = _SUCCESSOR_IDS[key] = tuple((op, nxt, _op_id(op))
-                                       for op, nxt in _successors_cached(problem, context, facts))
+            _SUCCESSOR_IDS.clear()  # a search goes on filling the table it holds; later ones start afresh
+            _SUCCESSOR_ID_COUNT = 0
+            table = _successor_ids_of(context)
+        out = table[facts] = tuple((op, nxt, _op_id(op)) for op, nxt in _successors_cached(problem, context, facts))
+        _SUCCESSOR_ID_COUNT += 1
     return out
 
 
@@ -185,6 +200,10 @@ def astar(problem: Problem, cost: CostFn, *, heuristic: Callable[[frozenset], fl
                problem.goal if problem.hinder else None)
     searches = getattr(cost, "searches", None)
     if heuristic is None and searches is not None:
+        if problem.hinder:
+            plan = _hindering_plan(problem, context, cost, searches, max_expansions)
+            if plan is not _UNDECIDED:
+                return plan
         key = (context, problem.facts, max_expansions)
         shared = searches.get(key)
         if shared is None:
@@ -236,6 +255,72 @@ def _steps(problem: Problem, context: tuple, facts: frozenset, cost: CostFn, kno
     return steps
 
 
+_UNDECIDED = object()  # what ``_hindering_plan`` returns when it leaves the problem to a search of its own
+_HINDERING = ("away", "blocked")
+
+
+def _hindering_plan(problem: Problem, context: tuple, cost: CostFn, searches: dict, max_expansions: int):
+    """The plan of a uniform-cost search for a hindering goal, read from the shared search of the same start
+    without the goal (the one ``plan_for`` reads), or ``_UNDECIDED``.
+
+    A hindering goal is one fact ``("away" | "blocked", e, l)``, added only by the hindering operators, which
+    ``successors`` lists after the others. So a search of its own settles the other states in the shared
+    search's order, with the same costs and parents, and stops at the first goal state it pops: of the goal
+    states that the settled states push (each settled state's cost plus its hindering operator's), the
+    cheapest, the first pushed among equals. A settled state that costs as much as the cheapest goal state
+    so far is popped after it, or pushes only later equals. Any other problem (more goal facts, forbidden
+    facts, a goal that already holds), one that might pass ``max_expansions`` or a cost function that keeps
+    no operator costs is left to a search of its own.
+    """
+    known = getattr(cost, "successor_costs", None)
+    if (known is None or len(problem.goal) != 1 or problem.forbidden or problem.satisfied(problem.facts)
+            or next(iter(problem.goal))[0] not in _HINDERING):
+        return _UNDECIDED
+    base_context = context[:4] + (None,)
+    key = (base_context, problem.facts, max_expansions)
+    base = searches.get(key)
+    if base is None:
+        base = searches[key] = SharedSearch(replace(problem, goal=frozenset(), hinder=False), base_context,
+                                            max_expansions)
+    cheapest = None  # (cost, the settled state, the hindering operator)
+    settled = 0
+    while True:
+        if settled == len(base.settled) and not base.settle_next(cost):
+            if base.over_limit:
+                return _UNDECIDED
+            break
+        facts = base.settled[settled]
+        g = base.best[facts]
+        if cheapest is not None and g >= cheapest[0]:
+            break
+        settled += 1
+        if settled > max_expansions:
+            return _UNDECIDED
+        others = len(_op_ids(base.problem, base_context, facts, base.successor_ids))
+        for op, _, k in _op_ids(problem, context, facts)[others:]:
+            step_cost = known.get(k)
+            if step_cost is None:
+                step_cost = known[k] = max(0.0, float(cost(op, facts)))
+            if cheapest is None or g + step_cost < cheapest[0]:
+                cheapest = (g + step_cost, facts, op)
+    if cheapest is None:
+        return None
+    # a search of its own expands the states cheaper than the goal state and some of those as cheap as it (the
+    # ones pushed before it): if all of them would pass the limit, let it say whether it does
+    ties = settled
+    while ties <= max_expansions:
+        if ties == len(base.settled) and not base.settle_next(cost):
+            if base.over_limit:
+                return _UNDECIDED
+            break
+        if base.best[base.settled[ties]] > cheapest[0]:
+            break
+        ties += 1
+    if ties > max_expansions:
+        return _UNDECIDED
+    return _plan_to(base.parent, cheapest[1]) + [cheapest[2]]
+
+
 def _plan_to(parent: dict, facts: frozenset) -> list[SubGoal]:
     plan = []
     while facts in parent:
@@ -264,6 +349,7 @@ class SharedSearch:
         self.expansions = 0
         self.over_limit = False
         self.pending: tuple[frozenset, float] | None = None
+        self.successor_ids = _successor_ids_of(context)
 
     def plan(self, satisfied: Callable[[frozenset], bool], cost: CostFn) -> list[SubGoal] | None:
         """The plan to the first state in the search's order that is ``satisfied``, or None. ``cost`` is the
@@ -291,6 +377,26 @@ class SharedSearch:
                 return None
         return None
 
+    def settle_next(self, cost: CostFn) -> bool:
+        """Settle the next state in the search's order: appended to ``settled`` and left pending (``plan``
+        expands it when it goes on); False when no state is left or the search passed ``max_expansions``."""
+        if self.over_limit:
+            return False
+        if self.pending is not None:
+            facts, g = self.pending
+            self.pending = None
+            if not self._expand(facts, g, cost):
+                return False
+        frontier, best = self.frontier, self.best
+        while frontier:
+            _, g, _, facts = heapq.heappop(frontier)
+            if g > best.get(facts, math.inf):
+                continue
+            self.settled.append(facts)
+            self.pending = (facts, g)
+            return True
+        return False
+
     def _expand(self, facts: frozenset, g: float, cost: CostFn) -> bool:
         """Push the successors of a settled state; False (and none pushed) past ``max_expansions``."""
         self.expansions += 1
@@ -298,13 +404,27 @@ class SharedSearch:
             self.over_limit = True
             return False
         best, parent, frontier, counter = self.best, self.parent, self.frontier, self.counter
-        for op, nxt, step_cost in _steps(self.problem, self.context, facts, cost,
-                                         getattr(cost, "successor_costs", None)):
+        inf, push = math.inf, heapq.heappush
+        known = getattr(cost, "successor_costs", None)
+        if known is None:
+            for op, nxt, step_cost in _steps(self.problem, self.context, facts, cost, None):
+                g2 = g + step_cost
+                if g2 < best.get(nxt, inf):
+                    best[nxt] = g2
+                    parent[nxt] = (facts, op)
+                    push(frontier, (g2, g2, next(counter), nxt))
+            return True
+        # each operator's cost kept by its id in ``known``, as ``_steps`` keeps it, but no list of the steps: one
+        # search per start expands these facts, so such a list would never be read again
+        for op, nxt, k in _op_ids(self.problem, self.context, facts, self.successor_ids):
+            step_cost = known.get(k)
+            if step_cost is None:
+                step_cost = known[k] = max(0.0, float(cost(op, facts)))
             g2 = g + step_cost
-            if g2 < best.get(nxt, float("inf")):
+            if g2 < best.get(nxt, inf):
                 best[nxt] = g2
                 parent[nxt] = (facts, op)
-                heapq.heappush(frontier, (g2, g2, next(counter), nxt))
+                push(frontier, (g2, g2, next(counter), nxt))
         return True
 
 
