@@ -13,7 +13,11 @@ subprocess whose ``PYTHONPATH`` points at the tree, with the same virtual enviro
 - a profile of the new tables (after only): decision steps simulated, and the share of the tables' time that
   pymunk's stepping accounts for at its measured rate.
 
-    .venv/bin/python benchmarks/bench_speed.py [--before ca8f0ee] [--workers 2]
+The first three are measured in ``--rounds`` rounds (default 3), each of which runs every setting once in turn
+(before, after with a cold compilation cache, after with that cache warm), so that a slow spell of the machine
+slows both sides; a figure is the median over the rounds, and every round's figure is kept in the results.
+
+    .venv/bin/python benchmarks/bench_speed.py [--before ca8f0ee] [--workers 2] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -145,27 +150,41 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--before", default="ca8f0ee", help="the commit before the change (default ca8f0ee)")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of every setting in turn (default 3)")
     args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error(f"--rounds must be at least 1, got {args.rounds}")
     before, after = worktree(args.before), ROOT
     compile_bytecode(after)  # both trees' bytecode compiled (worktree compiles the other's), as make setup does
     commit = head_commit()
     result = {"command": "benchmarks/bench_speed.py " + " ".join(argv if argv is not None else sys.argv[1:]),
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
               "before": args.before, "after": commit, "workers": args.workers}
-    cache = tempfile.mkdtemp(prefix="flatland_jax_cache_")
-    print("flatland infer ...", flush=True)
-    result["infer_seconds"] = {"before": infer_seconds(before, args.workers, None),
-                               "after_cold_compile_cache": infer_seconds(after, args.workers, cache),
-                               "after_warm_compile_cache": infer_seconds(after, args.workers, cache)}
-    print(result["infer_seconds"], flush=True)
-    print("online SMC, pruning off ...", flush=True)
-    result["smc_no_pruning"] = {name: run(tree, SMC.format(workers=args.workers))
-                                for name, tree in (("before", before), ("after", after))}
-    print(result["smc_no_pruning"], flush=True)
-    print("generator ...", flush=True)
-    result["generator_seconds"] = {name: run(tree, GENERATOR)["seconds"] for name, tree in (("before", before),
-                                                                                            ("after", after))}
-    print(result["generator_seconds"], flush=True)
+    result["rounds"] = args.rounds
+    infer = {"before": [], "after_cold_compile_cache": [], "after_warm_compile_cache": []}
+    smc = {"before": [], "after": []}
+    generator = {"before": [], "after": []}
+    for k in range(args.rounds):
+        print(f"round {k + 1} of {args.rounds}: flatland infer ...", flush=True)
+        cache = tempfile.mkdtemp(prefix="flatland_jax_cache_")  # cold for this round's first run after the change
+        infer["before"].append(infer_seconds(before, args.workers, None))
+        infer["after_cold_compile_cache"].append(infer_seconds(after, args.workers, cache))
+        infer["after_warm_compile_cache"].append(infer_seconds(after, args.workers, cache))
+        print({name: round(v[-1], 2) for name, v in infer.items()}, flush=True)
+        print(f"round {k + 1} of {args.rounds}: online SMC, pruning off ...", flush=True)
+        for name, tree in (("before", before), ("after", after)):
+            smc[name].append(run(tree, SMC.format(workers=args.workers)))
+        print({name: round(v[-1]["steps_per_second"], 2) for name, v in smc.items()}, flush=True)
+        print(f"round {k + 1} of {args.rounds}: generator ...", flush=True)
+        for name, tree in (("before", before), ("after", after)):
+            generator[name].append(run(tree, GENERATOR)["seconds"])
+        print({name: v[-1] for name, v in generator.items()}, flush=True)
+    result["infer_seconds"] = {name: statistics.median(v) for name, v in infer.items()}
+    result["infer_rounds"] = infer
+    result["smc_no_pruning"] = {name: sorted(v, key=lambda x: x["steps_per_second"])[(len(v) - 1) // 2]
+                                for name, v in smc.items()}  # the median run (the lower one of an even count)
+    result["smc_rounds"] = {name: [x["steps_per_second"] for x in v] for name, v in smc.items()}
+    result["generator_seconds"] = {name: [s for r in v for s in r] for name, v in generator.items()}
     print("profile of the tables ...", flush=True)
     result["tables_profile"] = run(after, PROFILE)
     print(result["tables_profile"], flush=True)

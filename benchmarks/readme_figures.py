@@ -11,6 +11,7 @@ is in benchmarks/RESULTS.md (``benchmarks/report.py``, which also runs this), no
 
 import argparse
 import re
+import statistics
 import sys
 from pathlib import Path
 
@@ -152,14 +153,16 @@ def speed(r):
         return f"the compiled inner loop's speed is {missing('bench_speed.py')}"
     inf, smc, gen = r["infer_seconds"], r["smc_no_pruning"], r["generator_seconds"]
     warm = inf["after_warm_compile_cache"]
-    g_before, g_after = (sum(gen[k]) / len(gen[k]) for k in ("before", "after"))
+    rounds = r.get("rounds", 1)  # results from before the rounds: one run of each, the generator's mean
+    middle = statistics.median if rounds > 1 else (lambda v: sum(v) / len(v))
+    g_before, g_after = (middle(gen[k]) for k in ("before", "after"))
     after = smc["after"]["steps_per_second"]
     return (f"`flatland infer` on the demo takes {warm:.0f} s instead of {inf['before']:.0f} s on {r['workers']} "
             f"cores ({inf['after_cold_compile_cache']:.0f} s with a cold compilation cache; the target of 5 s is "
             f"{'met' if warm <= 5 else 'not met'}), online SMC without pruning does {after:.0f} decision steps per "
             f"second instead of {smc['before']['steps_per_second']:.0f} ({after / 10:.1f}× the video), the "
             f"generator is {g_before / g_after:.1f} times faster (`benchmarks/bench_speed.py`: {r['before']} against "
-            f"{r['after']}, {measured(r)})")
+            f"{r['after']}{f', medians of {rounds} rounds' if rounds > 1 else ''}, {measured(r)})")
 
 
 def grid_speed(r):

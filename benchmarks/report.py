@@ -9,6 +9,7 @@ benchmarks/report.py
 """
 
 import json
+import statistics
 from pathlib import Path
 
 import readme_figures
@@ -515,10 +516,17 @@ def section_speed(r):
         return []
     inf, smc, gen, prof = r["infer_seconds"], r["smc_no_pruning"], r["generator_seconds"], r["tables_profile"]
     video = 10.0  # decision steps per second of the video
-    g_before, g_after = (sum(gen[k]) / len(gen[k]) for k in ("before", "after"))
+    rounds = r.get("rounds", 1)
+    if rounds > 1:
+        g_before, g_after = (statistics.median(gen[k]) for k in ("before", "after"))
+        how = (f"each figure from a fresh process, the median of {rounds} rounds that run every setting in turn "
+               "(every round's figure below the table)")
+    else:  # results from before the rounds: one run of each, the generator's mean
+        g_before, g_after = (sum(gen[k]) / len(gen[k]) for k in ("before", "after"))
+        how = "each figure from a fresh process"
     rows = ["## Compiled inner loop: before and after (issue #16)", "",
             f"`{r['command']}` on {r['machine']}, {r['workers']} workers; before = commit {r['before']} (the planner "
-            f"in Python), after = {r['after']}; each figure from a fresh process.", "",
+            f"in Python), after = {r['after']}; {how}.", "",
             "| measure | before | after | target |", "|---|---|---|---|",
             f"| `flatland infer` on the demo, start to last output, cold table cache | {inf['before']:.1f} s | "
             f"{inf['after_warm_compile_cache']:.1f} s (warm compilation cache); {inf['after_cold_compile_cache']:.1f} s "
@@ -527,7 +535,17 @@ def section_speed(r):
             f"({smc['before']['steps_per_second'] / video:.2f}× video) | {smc['after']['steps_per_second']:.1f} "
             f"({smc['after']['steps_per_second'] / video:.2f}× video) | ≥ 1.5× video |",
             f"| generator, seconds per 10 s stimulus | {g_before:.1f} | {g_after:.1f} ({g_before / g_after:.1f}× "
-            "faster) | ≥ 3× faster |", "",
+            "faster) | ≥ 3× faster |", ""]
+    if rounds > 1:
+        def each(values, unit):
+            return ", ".join(f"{v:.1f}{unit}" for v in values)
+        infer_rounds, smc_rounds = r["infer_rounds"], r["smc_rounds"]
+        rows += [f"Every round: `flatland infer` before {each(infer_rounds['before'], ' s')}; after, warm compilation "
+                 f"cache {each(infer_rounds['after_warm_compile_cache'], ' s')}; cold "
+                 f"{each(infer_rounds['after_cold_compile_cache'], ' s')}. SMC steps per second before "
+                 f"{each(smc_rounds['before'], '')}; after {each(smc_rounds['after'], '')}. Generator seconds per "
+                 f"stimulus before {each(gen['before'], ' s')}; after {each(gen['after'], ' s')}.", ""]
+    rows += [
             f"Profile of the new tables (one process, {prof['steps']} decision steps of the demo after the first): "
             f"{prof['seconds_per_step'] * 1000:.0f} ms per step; the searches simulated "
             f"{prof['decision_steps_searched']:,} decision steps and the physics predictions at most "

@@ -228,3 +228,39 @@ def test_a_work_folder_left_by_other_code_is_set_aside_and_begun_again(repo, mon
     assert (repo / "work" / "old.stale" / "row.json").exists() and not (legacy / "row.json").exists()
     stamp = json.loads((work / "code.json").read_text())
     assert stamp["code_hash"] == results_io.code_hash(["pkg/**", "bench.py"]) and stamp["measures"][0] == "pkg/**"
+
+
+def _speed_result(rounds):
+    prof = {"steps": 99, "seconds_per_step": 0.05, "decision_steps_searched": 1000, "decision_steps_predicted_at_most":
+            2000, "pymunk_step_seconds": 5e-7, "transition_seconds": 9e-6, "physics_share": 0.11}
+    r = {"command": "benchmarks/bench_speed.py", "machine": "x86_64, 2 cores", "workers": 2, "before": "ca8f0ee",
+         "after": "abc1234", "tables_profile": prof,
+         "provenance": {"commit": "abc1234" + "0" * 33, "date": "2026-12-25T10:00"}}
+    if rounds == 1:  # as bench_speed saved them before the rounds
+        r.update(infer_seconds={"before": 50.0, "after_cold_compile_cache": 12.0, "after_warm_compile_cache": 10.0},
+                 smc_no_pruning={"before": {"steps_per_second": 3.0}, "after": {"steps_per_second": 15.0}},
+                 generator_seconds={"before": [3.0, 5.0], "after": [1.0, 1.0]})
+        return r
+    r.update(rounds=3, infer_rounds={"before": [52.0, 50.0, 60.0], "after_cold_compile_cache": [12.0, 11.0, 13.0],
+                                     "after_warm_compile_cache": [10.0, 9.0, 12.0]},
+             infer_seconds={"before": 52.0, "after_cold_compile_cache": 12.0, "after_warm_compile_cache": 10.0},
+             smc_rounds={"before": [3.0, 2.0, 4.0], "after": [14.0, 16.0, 15.0]},
+             smc_no_pruning={"before": {"steps_per_second": 3.0}, "after": {"steps_per_second": 15.0}},
+             generator_seconds={"before": [3.0, 3.2, 3.4, 9.0, 3.1, 3.3], "after": [0.5, 0.4, 0.5, 0.5, 2.0, 0.45]})
+    return r
+
+
+def test_the_speed_figures_are_the_medians_of_the_rounds_and_older_results_their_single_runs():
+    text = readme_figures.speed(_speed_result(3))
+    # the generator's medians: 3.25 and 0.5 s, 6.5 times faster (its means would give 4.2 / 0.72: 5.8)
+    assert ("takes 10 s instead of 52 s on 2 cores (12 s with a cold compilation cache; the target of 5 s is "
+            "not met)") in text
+    assert "does 15 decision steps per second instead of 3 (1.5× the video)" in text
+    assert "the generator is 6.5 times faster" in text and "medians of 3 rounds" in text
+    rows = "\n".join(report.section_speed(_speed_result(3)))
+    assert "| 52.0 s | 10.0 s (warm compilation cache); 12.0 s (cold) | ≤ 5 s |" in rows
+    assert "| 3.2 | 0.5 (6.5× faster) |" in rows and "the median of 3 rounds" in rows
+    assert "before 52.0 s, 50.0 s, 60.0 s" in rows and "after 14.0, 16.0, 15.0" in rows
+    old = readme_figures.speed(_speed_result(1))
+    assert "the generator is 4.0 times faster" in old and "rounds" not in old  # the mean of one run each, as before
+    assert "Every round" not in "\n".join(report.section_speed(_speed_result(1)))

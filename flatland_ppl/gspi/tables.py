@@ -36,7 +36,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from flatland_ppl.agents.goals import PAPER_GOAL_TYPES, check_goal_types, personal_goals
-from flatland_ppl.agents.planner.compiled import evaluate as potential_values
+from flatland_ppl.agents.planner.compiled import PotentialValues
 from flatland_ppl.agents.planner.hierarchical import PlannerConfig
 from flatland_ppl.agents.planner.mcts import MCTSConfig, TransitionCache, distinct_actions, search
 from flatland_ppl.agents.planner.potentials import Objective, Potential
@@ -290,10 +290,10 @@ def _step_tables(args):
         other = agents[1 - i]
         own_goals = [g for g, want in zip(personal_goals(scene, me, types), needed.own_goals[i]) if want]
         oth_goals = [g for g, want in zip(personal_goals(scene, other, types), needed.other_goals[i]) if want]
-        own_r = [potential(me, Objective(g, me)) for g in own_goals]
-        oth_r = [potential(other, Objective(g, other)) for g in oth_goals]
-        r0_own = potential_values(own_r, s_t.positions, s_t.attached)
-        r0_oth = potential_values(oth_r, s_t.positions, s_t.attached)
+        own_r = PotentialValues([potential(me, Objective(g, me)) for g in own_goals])
+        oth_r = PotentialValues([potential(other, Objective(g, other)) for g in oth_goals])
+        r0_own = own_r(s_t.positions, s_t.attached)
+        r0_oth = oth_r(s_t.positions, s_t.attached)
         for x, f in enumerate(settings.strengths):
             shared = TransitionCache(s_t, i, f)  # every objective's search explores the same physics
             for k, obj in enumerate(objs[i]):
@@ -306,9 +306,8 @@ def _step_tables(args):
                 q[~finite] = q[finite].min() - 1.0 if finite.any() else 0.0  # actions the search never tried
                 values[i, x, k] = q
                 end = res.best_state
-                d_own[i, x, k, needed.own_goals[i]] = potential_values(own_r, end.positions, end.attached) - r0_own
-                d_other[i, x, k, needed.other_goals[i]] = (potential_values(oth_r, end.positions, end.attached)
-                                                           - r0_oth)
+                d_own[i, x, k, needed.own_goals[i]] = own_r(end.positions, end.attached) - r0_own
+                d_other[i, x, k, needed.other_goals[i]] = oth_r(end.positions, end.attached) - r0_oth
     cache.clear()  # the potentials: ``potential`` refers to itself, so the cache would live on in a cycle
     planner_seconds = time.perf_counter() - started - physics_seconds
     settle_worker_heap()

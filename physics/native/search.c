@@ -120,6 +120,11 @@ double fl_potential(const fl_pot *p, const double *pos, const int64_t *attached)
     return -cost;
 }
 
+/* fl_potential of each of n potentials at one state (one call from Python for a list of them) */
+void fl_potentials(fl_pot **pots, int n, const double *pos, const int64_t *attached, double *out) {
+    for (int k = 0; k < n; k++) out[k] = fl_potential(pots[k], pos, attached);
+}
+
 /* -- the physics tree: decision steps from one root, shared by every objective's search (TransitionCache) ---- */
 
 typedef struct {

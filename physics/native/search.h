@@ -43,6 +43,7 @@ typedef struct fl_ptree fl_ptree;
 
 int64_t fl_draw_below(fl_bitgen *g, int64_t n);
 double fl_potential(const fl_pot *p, const double *pos, const int64_t *attached);
+void fl_potentials(fl_pot **pots, int n, const double *pos, const int64_t *attached, double *out);
 fl_ptree *fl_ptree_new(fl_world *world, int slot, double strength, const int64_t *other_actions, int m, int n,
                        int depth, const double *pos, const double *vel, const double *ang, const double *angvel,
                        const int64_t *attached);

@@ -403,3 +403,31 @@ def test_hindering_an_avoider_pulls_to_the_avoider_and_scores_its_missing_gap():
     assert pot.owner_potential.actor == ORANGE and pot.owner_potential.objective == Objective(goal, ORANGE)
     # orange's cost-to-go, 4 - 1.8, minus half the way to orange's surface, 8 - 2
     assert pot(pos, FREE) == pytest.approx((4.0 - 1.8) - 0.5 * (8.0 - 2.0), abs=1e-9)
+
+
+# -- many potentials at once ----------------------------------------------------------------------------------------
+
+
+def test_many_potentials_at_one_state_are_each_potential_bit_for_bit():
+    """``PotentialValues`` (the C potentials gathered once, one call per state) against ``evaluate`` and the Python
+    reference, for own, helping and hindering objectives, at states away from the one they were built at."""
+    from flatland_ppl.agents.planner.compiled import PotentialValues
+
+    scene = _scene()
+    built = _pos((6.25, 10.25), (14.25, 10.25), (10.25, 4.25))
+    goals = [Goal(ON, BALL, landmark=BLUE), Goal(ON, ORANGE, landmark=YELLOW), Goal(TOUCH, ORANGE, target=PURPLE),
+             Goal(AVOID, ORANGE, target=BALL), Goal(TOUCH, BALL, target=PURPLE)]
+    pots = [Potential(scene, ORANGE, Objective(g, ORANGE), built, FREE) for g in goals]
+    pots += [Potential(scene, PURPLE, Objective(g, ORANGE, hinder=True), built, FREE) for g in goals]
+    values = PotentialValues(pots)
+    rng = np.random.default_rng(3)
+    for k in range(20):
+        pos = built + rng.normal(0.0, 2.0, size=built.shape)
+        held = np.array([BALL, -1]) if k % 3 == 0 else FREE
+        got = values(pos, held)
+        assert got.dtype == np.float64 and got.shape == (len(pots),)
+        assert np.array_equal(got, compiled.evaluate(pots, pos, held))
+        assert np.array_equal(got, np.array([p(pos, held) for p in pots]))
+    assert PotentialValues([])(built, FREE).shape == (0,)
+    stand_in = PotentialValues([_owner(-3.5)])  # not a Potential: the Python reference answers
+    assert stand_in._pointers is None and stand_in(built, FREE).tolist() == [-3.5]

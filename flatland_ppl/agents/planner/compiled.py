@@ -137,6 +137,29 @@ def evaluate(potentials: list, positions: np.ndarray, attached: np.ndarray) -> n
     return np.array([lib.fl_potential(native_potential(p), pos, held) for p in potentials])
 
 
+class PotentialValues:
+    """``evaluate`` for one list of potentials asked at many states (a step's tables ask each agent's goal
+    potentials at the end of every search): their C potentials gathered once, all evaluated in one call."""
+
+    def __init__(self, potentials: list):
+        self.potentials = list(potentials)
+        self._pointers = None
+        if native.AVAILABLE and self.potentials and all(type(p) is P.Potential for p in self.potentials):
+            self._pointers = native.ffi.new("fl_pot *[]", [native_potential(p) for p in self.potentials])
+
+    def __call__(self, positions: np.ndarray, attached: np.ndarray) -> np.ndarray:
+        """``evaluate(potentials, positions, attached)``, bit for bit."""
+        if self._pointers is None:
+            return evaluate(self.potentials, positions, attached)
+        ffi = native.ffi
+        out = np.empty(len(self.potentials))
+        native.lib.fl_potentials(self._pointers, len(self.potentials),
+                                 ffi.from_buffer("double[]", np.ascontiguousarray(positions, dtype=np.float64)),
+                                 ffi.from_buffer("int64_t[]", np.ascontiguousarray(attached, dtype=np.int64)),
+                                 ffi.from_buffer("double[]", out))
+        return out
+
+
 class PhysicsTree:
     """The compiled :class:`~mcts.TransitionCache`: decision steps from one root for one agent and strength."""
 
