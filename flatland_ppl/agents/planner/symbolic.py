@@ -357,24 +357,10 @@ class SharedSearch:
         for facts in self.settled:
             if satisfied(facts):
                 return _plan_to(self.parent, facts)
-        if self.over_limit:
-            return None
-        if self.pending is not None:  # the state the last goal stopped at: not expanded yet
-            facts, g = self.pending
-            self.pending = None
-            if not self._expand(facts, g, cost):
-                return None
-        frontier, best = self.frontier, self.best
-        while frontier:
-            _, g, _, facts = heapq.heappop(frontier)
-            if g > best.get(facts, float("inf")):
-                continue
-            self.settled.append(facts)
+        while self.settle_next(cost):
+            facts = self.settled[-1]
             if satisfied(facts):
-                self.pending = (facts, g)
                 return _plan_to(self.parent, facts)
-            if not self._expand(facts, g, cost):
-                return None
         return None
 
     def settle_next(self, cost: CostFn) -> bool:
@@ -382,7 +368,7 @@ class SharedSearch:
         expands it when it goes on); False when no state is left or the search passed ``max_expansions``."""
         if self.over_limit:
             return False
-        if self.pending is not None:
+        if self.pending is not None:  # the state settled last: not expanded yet
             facts, g = self.pending
             self.pending = None
             if not self._expand(facts, g, cost):
@@ -405,17 +391,12 @@ class SharedSearch:
             return False
         best, parent, frontier, counter = self.best, self.parent, self.frontier, self.counter
         inf, push = math.inf, heapq.heappush
+        # each operator's cost kept by its id in ``known``, as ``_steps`` keeps it, but no list of the steps: one
+        # search per start expands these facts, so such a list would never be read again. A cost function that
+        # keeps no costs may depend on the facts: its operators are priced anew at each expansion.
         known = getattr(cost, "successor_costs", None)
         if known is None:
-            for op, nxt, step_cost in _steps(self.problem, self.context, facts, cost, None):
-                g2 = g + step_cost
-                if g2 < best.get(nxt, inf):
-                    best[nxt] = g2
-                    parent[nxt] = (facts, op)
-                    push(frontier, (g2, g2, next(counter), nxt))
-            return True
-        # each operator's cost kept by its id in ``known``, as ``_steps`` keeps it, but no list of the steps: one
-        # search per start expands these facts, so such a list would never be read again
+            known = {}
         for op, nxt, k in _op_ids(self.problem, self.context, facts, self.successor_ids):
             step_cost = known.get(k)
             if step_cost is None:
