@@ -65,10 +65,12 @@ def compile_cache_dir() -> str | None:
 def choose_global_state() -> None:
     """What the command line, as the entry point, decides for the whole process."""
     import jax
-    import matplotlib
 
     jax.config.update("jax_enable_x64", True)
-    matplotlib.use("Agg")
+    if "matplotlib" in sys.modules:
+        sys.modules["matplotlib"].use("Agg")
+    else:  # what matplotlib reads when it is imported, later: importing it here cost the start 0.1-0.2 s
+        os.environ["MPLBACKEND"] = "Agg"
     cache = compile_cache_dir()
     if cache is not None:
         try:

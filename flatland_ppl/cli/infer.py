@@ -207,8 +207,6 @@ def cmd_infer(args) -> int:
     from flatland_ppl.gspi.run import run_exact
     from flatland_ppl.physics.stimulus import load_stimulus
     from flatland_ppl.results.ahead import OutputsAhead
-    from flatland_ppl.results.outputs import readable_table, write_exact_outputs
-    from flatland_ppl.results.summary import plain_language, summarise
 
     apply_model_timeout(args)
     mf = load_model_file(args.model)  # fail early, before any planning
@@ -230,6 +228,9 @@ def cmd_infer(args) -> int:
     run = run_exact(stim, mf, observer=observer_overrides(args), budget=budget(args),
                     execution=execution(args, args.out / "cache"))
     ahead.start_video()  # on the core the summary and the outputs leave idle
+    from flatland_ppl.results.outputs import readable_table, write_exact_outputs  # imported by ahead's thread
+    from flatland_ppl.results.summary import plain_language, summarise
+
     summary = summarise(run)
     ahead.ready()
     dt, written = write_exact_outputs(stim, run, summary, args.out, draws=args.draws, seed=args.seed,

@@ -26,12 +26,11 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from blackjax.smc import resampling
-from blackjax.smc.ess import ess as blackjax_ess
 from jax.scipy.special import logsumexp
 
-RESAMPLERS = {"systematic": resampling.systematic, "stratified": resampling.stratified,
-              "multinomial": resampling.multinomial, "residual": resampling.residual}
+# blackjax.smc.resampling's schemes, by name; blackjax is imported where a step uses it: with optax it takes
+# 0.5 s, which exact enumeration, whose results import this module, would otherwise wait for
+RESAMPLERS = ("systematic", "stratified", "multinomial", "residual")
 
 
 class SMCState(NamedTuple):
@@ -114,6 +113,9 @@ def step(rng_key: jax.Array, state: SMCState, step_log_likelihood: jnp.ndarray, 
          blocks: tuple[tuple[int, ...], ...] | None = None) -> tuple[SMCState, SMCInfo]:
     """Assimilate one decision step whose log L_t(H) over the grid is ``step_log_likelihood``; ``blocks``
     groups the sites that the Gibbs moves draw jointly (default: one site at a time)."""
+    from blackjax.smc import resampling
+    from blackjax.smc.ess import ess as blackjax_ess
+
     n = state.particles.shape[0]
     step_log_likelihood = jnp.asarray(step_log_likelihood, dtype=jnp.float64)
     increment = _gather(step_log_likelihood, state.particles)
@@ -126,7 +128,7 @@ def step(rng_key: jax.Array, state: SMCState, step_log_likelihood: jnp.ndarray, 
     resample_key, move_key = jax.random.split(rng_key)
 
     def resample_move(_):
-        ancestors = RESAMPLERS[resampler](resample_key, jnp.exp(log_weights), n)
+        ancestors = getattr(resampling, resampler)(resample_key, jnp.exp(log_weights), n)
         before = state.particles[ancestors]
         after = before
         for key in jax.random.split(move_key, n_sweeps):

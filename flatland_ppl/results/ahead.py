@@ -1,8 +1,8 @@
 """Output work that need not wait: the plotting and netCDF start-up while the likelihood tables are computed,
 and the viewer's video on a core of its own while the posterior is summarised and written.
 
-During the tables this process only waits for its workers, so a thread imports ``arviz_plots`` and matplotlib
-(about 2 s) and pays the first-use costs of the writers the outputs use (matplotlib's fonts and renderer, the
+During the tables this process only waits for its workers, so a thread imports ``arviz_plots``, matplotlib and
+the writers' own modules (about 2 s) and pays the first-use costs of the writers the outputs use (matplotlib's fonts and renderer, the
 netCDF engine: about 1.3 s more, on a throwaway figure and file). After the tables, the summary and the outputs
 run on one core; the viewer's video of the stimulus (about 2 s of rendering and encoding) depends on the
 stimulus alone, so a process of its own encodes it on the other core. What they make is what the outputs would
@@ -32,6 +32,9 @@ def _warm_writers() -> None:
         import xarray as xr
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
+
+        import flatland_ppl.results.outputs  # noqa: F401 - what the command imports after the tables
+        import flatland_ppl.results.summary  # noqa: F401
 
         fig = Figure(figsize=(2, 2))
         FigureCanvasAgg(fig)

@@ -120,3 +120,35 @@ def test_cli_enum_refuses_a_stream_file(tiny_stimulus_path, tmp_path, capsys):
     path = write_stream(tmp_path / "s.jsonl", load_stimulus(tiny_stimulus_path))
     assert main(["infer", str(path), "--out", str(tmp_path / "o")]) == 2
     assert "a stream file is read by --method smc" in capsys.readouterr().err
+
+
+def test_infer_starts_its_tables_before_the_libraries_only_later_steps_need(tiny_stimulus_path, tmp_path):
+    """What ``flatland infer`` (enumeration) has imported when it hands its tables to the workers: not the SMC
+    library (blackjax, optax), the planner's scipy (the workers build the maps), the plotting libraries or the
+    output writers (the warm-up thread imports those during the tables; stopped here)."""
+    import subprocess
+    import sys
+
+    code = f"""
+import json, sys
+import flatland_ppl.gspi.tables as T
+import flatland_ppl.results.ahead as A
+LATER = ("blackjax", "optax", "scipy.ndimage", "scipy.sparse.csgraph", "matplotlib", "arviz_plots",
+         "flatland_ppl.results.outputs", "flatland_ppl.results.plots")
+class Stop(Exception):
+    pass
+def tables_ahead(self, *args, **kwargs):
+    with open("imported.json", "w") as fh:  # --quiet silences stdout
+        json.dump(sorted(m for m in LATER if m in sys.modules), fh)
+    raise Stop
+T.TablesAhead.__init__ = tables_ahead
+A.OutputsAhead.__init__ = lambda self, *args, **kwargs: None
+from flatland_ppl.cli import main
+try:
+    main(["infer", {str(tiny_stimulus_path)!r}, "--out", {str(tmp_path / "out")!r}, "--quiet", "--workers", "1"])
+except Stop:
+    pass
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert json.loads((tmp_path / "imported.json").read_text()) == []

@@ -11,9 +11,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.ndimage import distance_transform_edt
-from scipy.sparse.csgraph import dijkstra
 
 from flatland_ppl.physics import SceneSpec
 
@@ -35,6 +32,9 @@ class DistanceMap:
             free &= (d >= clearance).reshape(self.ny, self.nx)
         self.free = free
         self._graph = _grid_graph(free, h)
+        # scipy is imported where a map is built (0.3 s): the command line's process imports the planner, builds none
+        from scipy.ndimage import distance_transform_edt
+
         # every blocked cell borrows the distances of its nearest free cell
         _, (iy, ix) = distance_transform_edt(~free, return_indices=True)
         self._nearest_free = (iy * self.nx + ix).ravel()
@@ -51,6 +51,8 @@ class DistanceMap:
     def all_pairs(self) -> np.ndarray:
         """(ny*nx, ny*nx) geodesic distances between cell centres (blocked cells via their nearest free cell)."""
         if self._all_pairs is None:
+            from scipy.sparse.csgraph import dijkstra
+
             free_idx = np.flatnonzero(self.free.ravel())
             sub = self._graph[free_idx][:, free_idx]
             d_free = dijkstra(sub, directed=False)
@@ -126,7 +128,10 @@ def _segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.n
     return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
 
 
-def _grid_graph(free: np.ndarray, h: float) -> sp.csr_matrix:
+def _grid_graph(free: np.ndarray, h: float):
+    """The 8-connected free grid as a ``scipy.sparse.csr_matrix`` of step lengths (no corner cutting)."""
+    import scipy.sparse as sp
+
     ny, nx = free.shape
     idx = np.arange(ny * nx).reshape(ny, nx)
     rows, cols, weights = [], [], []
