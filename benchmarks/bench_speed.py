@@ -26,6 +26,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -50,18 +51,22 @@ def run(tree: Path, code: str, env: dict | None = None, timeout: float = 3600) -
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def infer_seconds(tree: Path, workers: int, compile_cache: str | None) -> float:
+def infer_seconds(tree: Path, workers: int, compile_cache: str | None) -> tuple[float, float]:
+    """(wall seconds, CPU seconds) of ``flatland infer`` on the demo: the CPU time, user and system, of the command
+    and of every process it started and waited for (the table workers, the viewer's video and its ffmpeg)."""
     out = Path(tempfile.mkdtemp(prefix="flatland_speed_"))
     env = {"FLATLAND_COMPILE_CACHE": compile_cache or "off"}
+    used = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "flatland_ppl.cli", "infer", str(DEMO), "--out", str(out / "run"),
                            "--workers", str(workers), "--quiet"], capture_output=True, text=True,
                           cwd=tempfile.gettempdir(),
                           env={**os.environ, "PYTHONPATH": str(tree), **env})
     seconds = time.perf_counter() - started
+    now = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
         raise RuntimeError(done.stderr[-2000:])
-    return seconds
+    return seconds, (now.ru_utime - used.ru_utime) + (now.ru_stime - used.ru_stime)
 
 
 SMC = """
@@ -162,15 +167,19 @@ def main(argv=None):
               "before": args.before, "after": commit, "workers": args.workers}
     result["rounds"] = args.rounds
     infer = {"before": [], "after_cold_compile_cache": [], "after_warm_compile_cache": []}
+    infer_cpu = {name: [] for name in infer}
     smc = {"before": [], "after": []}
     generator = {"before": [], "after": []}
     for k in range(args.rounds):
         print(f"round {k + 1} of {args.rounds}: flatland infer ...", flush=True)
         cache = tempfile.mkdtemp(prefix="flatland_jax_cache_")  # cold for this round's first run after the change
-        infer["before"].append(infer_seconds(before, args.workers, None))
-        infer["after_cold_compile_cache"].append(infer_seconds(after, args.workers, cache))
-        infer["after_warm_compile_cache"].append(infer_seconds(after, args.workers, cache))
-        print({name: round(v[-1], 2) for name, v in infer.items()}, flush=True)
+        for name, tree, compile_cache in (("before", before, None), ("after_cold_compile_cache", after, cache),
+                                          ("after_warm_compile_cache", after, cache)):
+            wall, cpu = infer_seconds(tree, args.workers, compile_cache)
+            infer[name].append(wall)
+            infer_cpu[name].append(cpu)
+        print({name: round(v[-1], 2) for name, v in infer.items()}, "CPU seconds",
+              {name: round(v[-1], 2) for name, v in infer_cpu.items()}, flush=True)
         print(f"round {k + 1} of {args.rounds}: online SMC, pruning off ...", flush=True)
         for name, tree in (("before", before), ("after", after)):
             smc[name].append(run(tree, SMC.format(workers=args.workers)))
@@ -181,6 +190,8 @@ def main(argv=None):
         print({name: v[-1] for name, v in generator.items()}, flush=True)
     result["infer_seconds"] = {name: statistics.median(v) for name, v in infer.items()}
     result["infer_rounds"] = infer
+    result["infer_cpu_seconds"] = {name: statistics.median(v) for name, v in infer_cpu.items()}
+    result["infer_cpu_rounds"] = infer_cpu
     result["smc_no_pruning"] = {name: sorted(v, key=lambda x: x["steps_per_second"])[(len(v) - 1) // 2]
                                 for name, v in smc.items()}  # the median run (the lower one of an even count)
     result["smc_rounds"] = {name: [x["steps_per_second"] for x in v] for name, v in smc.items()}

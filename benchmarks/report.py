@@ -545,6 +545,13 @@ def section_speed(r):
                  f"{each(infer_rounds['after_cold_compile_cache'], ' s')}. SMC steps per second before "
                  f"{each(smc_rounds['before'], '')}; after {each(smc_rounds['after'], '')}. Generator seconds per "
                  f"stimulus before {each(gen['before'], ' s')}; after {each(gen['after'], ' s')}.", ""]
+    if "infer_cpu_seconds" in r:  # results from before the CPU time was measured have none
+        cpu, cores = r["infer_cpu_seconds"], int(r["machine"].split(" cores")[0].split()[-1])
+        rows += [f"CPU time of `flatland infer` and every process it starts (user and system, medians): before "
+                 f"{cpu['before']:.1f} s; after {cpu['after_warm_compile_cache']:.1f} s with a warm compilation cache "
+                 f"and {cpu['after_cold_compile_cache']:.1f} s with a cold one. On {cores} cores the command's wall "
+                 f"time cannot fall below its CPU time divided by {cores}: "
+                 f"**{cpu['after_warm_compile_cache'] / cores:.1f} s** after, against the target of 5 s.", ""]
     rows += [
             f"Profile of the new tables (one process, {prof['steps']} decision steps of the demo after the first): "
             f"{prof['seconds_per_step'] * 1000:.0f} ms per step; the searches simulated "

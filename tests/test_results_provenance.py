@@ -264,3 +264,14 @@ def test_the_speed_figures_are_the_medians_of_the_rounds_and_older_results_their
     old = readme_figures.speed(_speed_result(1))
     assert "the generator is 4.0 times faster" in old and "rounds" not in old  # the mean of one run each, as before
     assert "Every round" not in "\n".join(report.section_speed(_speed_result(1)))
+
+
+def test_the_speed_section_gives_the_cpu_time_and_the_wall_time_it_bounds():
+    r = _speed_result(3)
+    r.update(infer_cpu_seconds={"before": 61.0, "after_cold_compile_cache": 16.0, "after_warm_compile_cache": 14.0},
+             infer_cpu_rounds={"before": [61.0, 60.0, 62.0], "after_cold_compile_cache": [16.0, 15.0, 17.0],
+                               "after_warm_compile_cache": [14.0, 13.0, 15.0]})
+    rows = "\n".join(report.section_speed(r))
+    assert ("before 61.0 s; after 14.0 s with a warm compilation cache and 16.0 s with a cold one. On 2 cores the "
+            "command's wall time cannot fall below its CPU time divided by 2: **7.0 s** after") in rows
+    assert "CPU time" not in "\n".join(report.section_speed(_speed_result(3)))  # results saved before it was measured
