@@ -29,6 +29,7 @@ from flatland_ppl.physics import DEFAULT_PARAMS, LAYOUTS, Frames, SceneError, ma
 from flatland_ppl.physics.build import DEFAULT_ENTITIES
 from flatland_ppl.physics.files import atomic_open, file_sha256, source_fingerprint
 from flatland_ppl.physics.stimulus import Stimulus, StimulusError, load_stimulus, save_stimulus
+from flatland_ppl.physics.validation import check_motion
 from flatland_ppl.vocabulary import pair_relationship
 
 MAX_OBJECTS = 4
@@ -167,6 +168,9 @@ def _draw(rng: np.random.Generator, options):
     return options[int(rng.integers(len(options)))]
 
 
+MAX_EPISODE_DRAWS = 20  # draws of a mismatched episode before its stimulus is refused (make_stimulus)
+
+
 def stimulus_seed(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, index]))
 
@@ -183,26 +187,43 @@ def make_stimulus(scene, minds, rng: np.random.Generator, config: GeneratorConfi
     """Run planning agents with ``minds`` in ``scene`` and package the episode with its ground truth.
 
     With a ``config.mismatch`` the agents act in their own world (``flatland_ppl.agents.mismatch``) and the
-    file keeps the nominal scene and physics; the ground truth records the mismatch and its draws.
+    file keeps the nominal scene and physics; the ground truth records the mismatch and its draws. An episode whose
+    recording the nominal scene does not allow (a body deeper in a wall than a recording may show) is drawn again,
+    at most ``MAX_EPISODE_DRAWS`` times (``flatland_ppl.agents.mismatch``).
     ``perturb`` is ``run_episode``'s process noise at every decision boundary (simulation-based calibration)."""
     mismatch = config.mismatch
     planner = config.planner()
     tau, lapse = mismatch.planner_temperatures(planner.action_temperature, planner.lapse)
+    refused: list[str] = []
     if not mismatch.any:
         episode = run_episode(scene, minds, rng, n_decisions=config.n_decisions, config=planner, perturb=perturb)
         frames, mass_scales, world_params = episode.frames, np.ones(len(scene.entities)), DEFAULT_PARAMS
     else:
-        draws = mismatch_streams(seed, index)
-        world_scene, world_params, mass_scales = mismatch.world(scene, DEFAULT_PARAMS, draws["world"])
-        world_minds = tuple(replace(m, strength=m.strength * mismatch.force_scale) for m in minds)
-        episode = run_episode(world_scene, world_minds, rng, n_decisions=config.n_decisions,
-                              config=replace(planner, action_temperature=tau, lapse=lapse), params=world_params,
-                              perturb=perturb)
         start = Frames(*(np.asarray(field)[None] for field in reset(scene)))
-        frames = mismatch.record(episode.frames, scene, start, draws["recording"])
+        for redraw in range(MAX_EPISODE_DRAWS):
+            draws = mismatch_streams(seed, index, redraw)
+            world_scene, world_params, mass_scales = mismatch.world(scene, DEFAULT_PARAMS, draws["world"])
+            world_minds = tuple(replace(m, strength=m.strength * mismatch.force_scale) for m in minds)
+            episode = run_episode(world_scene, world_minds, rng if redraw == 0 else draws["episode"],
+                                  n_decisions=config.n_decisions,
+                                  config=replace(planner, action_temperature=tau, lapse=lapse), params=world_params,
+                                  perturb=perturb)
+            frames = mismatch.record(episode.frames, scene, start, draws["recording"])
+            try:  # what the file may hold of the nominal scene (a body pushed 3 times harder can sink into a wall)
+                check_motion(f"stimulus {index}", scene, frames.positions, frames.velocities, frames.attached,
+                             StimulusError)
+                break
+            except StimulusError as exc:
+                refused.append(str(exc))
+        else:
+            raise SettingsError(f"stimulus {index} of seed {seed}: none of {MAX_EPISODE_DRAWS} episodes in this "
+                                f"mismatched world is a recording the nominal scene allows (the last: "
+                                f"{refused[-1]}); use a smaller force scale or mass spread")
     record = {**mismatch.to_dict(), "agents_action_temperature": tau, "agents_lapse": lapse,
               "mass_scales": [float(x) for x in mass_scales], "world_damping": world_params.damping,
               "world_friction": world_params.friction}
+    if refused:
+        record["episode_redraws"] = len(refused)  # episodes drawn again (absent when none was: older files' form)
     truth = ground_truth(scene, minds, seed=seed,
                          generator={"index": index, "config": _jsonable(asdict(config)),
                                     "own_weight": [m.own_weight for m in minds]},

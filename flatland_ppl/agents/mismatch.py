@@ -16,6 +16,11 @@ observer believes), so GSPI meets motion it did not generate:
 
 Every draw comes from its own stream (``streams``), so the same seed and index give the same scene, minds and,
 when the agents and the physics are unchanged, the same episode with or without a recording mismatch.
+
+A world that pushes harder or is heavier than the nominal one can drive a body deeper into a wall than a
+recording of the nominal scene may show (``physics.validation``: 0.15 room units); such an episode is drawn
+again, the same scene, minds and masses with new choices of the agents and a new recording, and the ground
+truth records how many draws were refused (``episode_redraws``, only when there were any).
 """
 
 from __future__ import annotations
@@ -133,10 +138,18 @@ def _noisy(positions: np.ndarray, scene: SceneSpec, sd: float, rng: np.random.Ge
     return out
 
 
-def streams(seed: int, index: int) -> dict[str, np.random.Generator]:
-    """The mismatch's own random streams for stimulus ``index`` of the run ``seed`` (apart from the generator's)."""
+def streams(seed: int, index: int, redraw: int = 0) -> dict[str, np.random.Generator]:
+    """The mismatch's own random streams for stimulus ``index`` of the run ``seed`` (apart from the generator's).
+
+    ``redraw`` k > 0: the streams of the k-th new draw of an episode whose recording the nominal scene does not
+    allow (``generator.make_stimulus``): the same ``world`` stream (the same masses), a new ``recording`` and a
+    new ``episode`` stream (the agents' choices; the first draw uses the generator's own)."""
     world, recording = np.random.SeedSequence([seed, index, 0x6D69]).spawn(2)
-    return {"world": np.random.default_rng(world), "recording": np.random.default_rng(recording)}
+    out = {"world": np.random.default_rng(world), "recording": np.random.default_rng(recording)}
+    if redraw:
+        recording, episode = np.random.SeedSequence([seed, index, 0x6D69, int(redraw)]).spawn(2)
+        out.update(recording=np.random.default_rng(recording), episode=np.random.default_rng(episode))
+    return out
 
 
 __all__ = ["Mismatch", "streams"]

@@ -20,7 +20,7 @@ def fraction_below_one(text: str) -> float:
 
 
 def add_generate(sub) -> None:
-    from flatland_ppl.agents.generator import GeneratorConfig
+    from flatland_ppl.agents.generator import MAX_EPISODE_DRAWS, GeneratorConfig
 
     d = GeneratorConfig()
     p = sub.add_parser("generate", help="generate stimuli with planning agents and ground truth (resumable)",
@@ -47,7 +47,8 @@ def add_generate(sub) -> None:
     p.add_argument("--social-own-weight", type=non_negative, default=d.social_own_weight,
                    help="weight of a social agent's own goal in Eq. 1 (0: it only helps or hinders)")
     m = p.add_argument_group("stimuli unlike the observer (recorded in the ground truth and manifest.csv; the files "
-                             "keep the nominal physics)")
+                             "keep the nominal physics; an episode that drives a body deeper into a wall than a "
+                             f"recording of the nominal scene may show is drawn again, at most {MAX_EPISODE_DRAWS} times)")
     m.add_argument("--action-temperature", type=positive(float), default=None,
                    help="the agents' action temperature (default: the planner's, 0.01)")
     m.add_argument("--lapse", type=probability_below_one, default=None,

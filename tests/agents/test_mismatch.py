@@ -100,3 +100,84 @@ def test_a_folder_generated_before_mismatches_existed_resumes(tmp_path):
     (tmp_path / "generator.json").write_text(json.dumps({**settings, "config": old}))
     generate(tmp_path, n=2, seed=3, config=config, workers=1, progress=False)  # not refused
     assert (tmp_path / "stim_00001.npz").exists()
+
+
+def test_an_episode_the_nominal_scene_does_not_allow_is_drawn_again(monkeypatch):
+    """A refused recording (here: the first two, by a stand-in check) is drawn again with the same scene, minds and
+    masses; the count is recorded; a world that never gives an allowed recording is refused in one line."""
+    import flatland_ppl.agents.generator as generator
+    from flatland_ppl.physics.stimulus import StimulusError
+    from flatland_ppl.physics.validation import check_motion
+
+    mismatch = Mismatch(mass_spread=0.3, force_scale=3.0)
+    config = GeneratorConfig(**TINY, mismatch=mismatch)
+    first = generate_one(4, 21, config)
+    assert "episode_redraws" not in first.ground_truth["generator"]["world"]  # as files written before redraws
+    calls = []
+
+    def refuse_twice(where, scene, positions, *args):
+        calls.append(positions.copy())
+        if len(calls) <= 2:
+            raise StimulusError(f"{where}: positions: frame 3: entity 'orange' is inside wall 0 by 0.2")
+        check_motion(where, scene, positions, *args)
+
+    monkeypatch.setattr(generator, "check_motion", refuse_twice)
+    again = generate_one(4, 21, config)
+    world = again.ground_truth["generator"]["world"]
+    assert world["episode_redraws"] == 2 and len(calls) == 3
+    np.testing.assert_array_equal(calls[0], first.frames.positions)  # the first draw is the one kept before
+    assert not np.array_equal(calls[1], calls[0]) and not np.array_equal(calls[2], calls[1])  # new choices each time
+    np.testing.assert_array_equal(again.frames.positions, calls[2])
+    assert again.scene == first.scene and again.ground_truth["goals"] == first.ground_truth["goals"]
+    assert world["mass_scales"] == first.ground_truth["generator"]["world"]["mass_scales"]  # the same world
+    calls.clear()
+    assert generate_one(4, 21, config) == again  # deterministic
+
+    def refuse(where, *args):
+        raise StimulusError(f"{where}: positions: frame 3: entity 'orange' is inside wall 0 by 0.2")
+
+    monkeypatch.setattr(generator, "check_motion", refuse)
+    with pytest.raises(SettingsError, match=r"^stimulus 4 of seed 21: none of 20 episodes in this mismatched world "
+                                            r"is a recording the nominal scene allows \(the last: stimulus 4: "
+                                            r"positions: frame 3: .*\); use a smaller force scale or mass spread$"):
+        generate_one(4, 21, config)
+
+
+def test_a_body_pushed_three_times_harder_into_a_wall_no_longer_stops_the_run(tmp_path):
+    """Seed 777's stimulus 17 under the robustness benchmark's perturbed physics: its first episode drives a body
+    0.156 into a wall (a recording may show 0.15), which stopped `generate` with a traceback; now it is drawn
+    again and the file saves and loads."""
+    from flatland_ppl.physics.stimulus import StimulusError
+    from flatland_ppl.physics.validation import check_motion
+
+    config = GeneratorConfig(mismatch=Mismatch(mass_spread=0.3, drag_scale=2.0, force_scale=3.0))
+    stim = generate_one(17, 777, config)
+    assert stim.ground_truth["generator"]["world"]["episode_redraws"] >= 1
+    check_motion("kept", stim.scene, stim.frames.positions, stim.frames.velocities, stim.frames.attached,
+                 StimulusError)
+    save_stimulus(tmp_path / "s.npz", stim)
+    assert load_stimulus(tmp_path / "s.npz") == stim
+
+
+def test_generate_cli_names_a_world_that_gives_no_allowed_recording_in_one_line(tmp_path, monkeypatch, capsys):
+    """Exit status 2 and one line naming the stimulus and the remedy; the stimuli written before it stay."""
+    import flatland_ppl.agents.generator as generator
+    from flatland_ppl.physics.stimulus import StimulusError
+
+    real = generator.check_motion
+
+    def refuse_stimulus_1(where, *args):
+        if where == "stimulus 1":
+            raise StimulusError(f"{where}: positions: frame 3: entity 'orange' is inside wall 0 by 0.2")
+        real(where, *args)
+
+    monkeypatch.setattr(generator, "check_motion", refuse_stimulus_1)
+    args = ["generate", "--n", "2", "--seed", "3", "--out", str(tmp_path), "--duration", "0.3", "--simulations", "4",
+            "--depth", "2", "--workers", "1", "--quiet", "--force-scale", "3"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "stimulus 1 of seed 3: none of 20 episodes in this mismatched world" in err
+    assert err.endswith("use a smaller force scale or mass spread")
+    assert (tmp_path / "stim_00000.npz").exists() and not (tmp_path / "stim_00001.npz").exists()
+    load_stimulus(tmp_path / "stim_00000.npz")
