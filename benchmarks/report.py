@@ -363,17 +363,32 @@ def section_robustness(r):
                         f"{fmt(m['goal_r'])} | {fmt(m['relation_r'])} | {fmt(m['strength_r'])} | "
                         f"{fmt(m['mean_p_truth'])} | {fmt(m['confident_errors'], 3)} |")
     if r.get("ideal"):
-        rows += ["", "The *ideal observer* is told the condition's truth (the agents' noise) instead of inferring it: "
-                 "the ceiling of what that motion shows."]
-        for condition, models in r["ideal"].items():
-            for name, m in models.items():
-                if "goal_expected_accuracy" in m:
-                    rows[-1] += (f" Its expected accuracy under its own posterior (the mean probability it gives "
-                                 f"its answer; the motion's generative model is its model, so this estimates the "
-                                 f"best accuracy any observer can reach on {condition}): goals "
-                                 f"{fmt(m['goal_expected_accuracy'])}, relation "
-                                 f"{fmt(m['relation_expected_accuracy'])}, strength "
-                                 f"{fmt(m['strength_expected_accuracy'])}.")
+        told = {"noisy agents": "the agents' noise, the ceiling of what that motion shows",
+                "physics": "the world's masses, drag, friction and force scale, judging copies of the stimuli with "
+                           "the scene and physics the agents lived in",
+                "all": "both of these; the position noise it is not told, its latent beta absorbs it"}
+        rows += ["", "Observers told the truth of a condition's departure instead of inferring it (the default's "
+                 "hypotheses and priors; in italics above): " + "; ".join(
+                     f"{c}: *{name}*, told {told.get(c, 'what its model file says')}" for c, models in r["ideal"].items()
+                     for name in models) + ". What the default loses against them is what inferring that departure "
+                 "costs."]
+        expected = [f"{c}: goals {fmt(m['goal_expected_accuracy'])}, relation {fmt(m['relation_expected_accuracy'])}, "
+                    f"strength {fmt(m['strength_expected_accuracy'])}"
+                    for c, models in r["ideal"].items() for m in models.values() if "goal_expected_accuracy" in m]
+        if expected:
+            rows[-1] += (" Their expected accuracy under their own posterior (the mean probability each gives its "
+                         "answer; were its model the motion's generative model, an estimate of the best accuracy any "
+                         "observer can reach): " + "; ".join(expected) + ".")
+        if "default" in next(iter(r["conditions"].values())):
+            rows += ["", "The default model file against the observer told the truth of each condition:", "",
+                     "| condition | goal acc: default | told | relation acc: default | told | strength acc: default "
+                     "| told |", "|---|---|---|---|---|---|---|"]
+            for c, models in r["ideal"].items():
+                d = r["conditions"][c]["default"]
+                for m in models.values():
+                    rows.append(f"| {c} | {fmt(d['goal_accuracy'])} | {fmt(m['goal_accuracy'])} | "
+                                f"{fmt(d['relation_accuracy'])} | {fmt(m['relation_accuracy'])} | "
+                                f"{fmt(d['strength_accuracy'])} | {fmt(m['strength_accuracy'])} |")
     rows += ["", "Conditions: " + "; ".join(
         f"{c}: " + (", ".join(f"{k} {v:g}" for k, v in m.items() if v is not None and v != {"mass_spread": 0,
                     "drag_scale": 1, "friction_scale": 1, "force_scale": 1, "position_noise": 0,

@@ -20,8 +20,13 @@ relationship and the strength comparison of each stimulus). Each result is writt
 resumes. Writes ``benchmarks/results/robustness.json`` (with the issue's targets checked for the default model
 file, and for every other ``--model`` beside it) and ``docs/results/robustness.png``.
 
-The ``noisy agents`` condition is also judged by an ideal observer (``benchmarks/models/ideal_noisy_agents.py``:
-the default's hypotheses and priors, told the agents' true noise): the ceiling of what that motion shows.
+Three conditions are also judged by an observer told the truth of the condition's departure instead of inferring
+it (the default's hypotheses and priors): ``noisy agents`` by the ideal observer, told the agents' true noise
+(``benchmarks/models/ideal_noisy_agents.py``), the ceiling of what that motion shows; ``physics`` by one told
+the world's masses, drag, friction and force scale (``told_physics.py``, judging copies of the stimuli with the
+world's scene and physics, ``world_stimulus``); ``all`` by one told both (``told_all.py``; the position noise
+it is not told, its latent beta absorbs it). What the default loses against them is what its inference of that
+departure costs.
 
 Usage:  .venv/bin/python benchmarks/robustness.py --n 30 --seed 2027 --workers 2
 """
@@ -60,8 +65,12 @@ CONDITIONS = {
                     position_noise=0.05),
 }
 MODELS = {"paper": ROOT / "models" / "gspi.py", "default": ROOT / "models" / "gspi_robust.py"}
-# observers told the truth of one condition: the ceiling of what its motion shows (not compared with the targets)
-IDEAL = {"noisy agents": {"ideal observer": HERE / "models" / "ideal_noisy_agents.py"}}
+# observers told the truth of one condition instead of inferring it (not compared with the targets); those of
+# WORLD_TOLD judge each stimulus's copy with the scene and physics its agents lived in (world_stimulus)
+IDEAL = {"noisy agents": {"ideal observer": HERE / "models" / "ideal_noisy_agents.py"},
+         "physics": {"told the physics": HERE / "models" / "told_physics.py"},
+         "all": {"told the physics and the agents' noise": HERE / "models" / "told_all.py"}}
+WORLD_TOLD = {"physics", "all"}
 CONFIDENT = 0.01  # a judgement giving the truth less than this probability is a confident error
 TARGETS = {"matched goal accuracy": 0.85, "matched relation accuracy": 0.90, "goal accuracy below matched": 0.10,
            "relation accuracy": 0.75, "confident errors": 0.05}  # issue #12, for the default model file
@@ -69,6 +78,29 @@ TARGETS = {"matched goal accuracy": 0.85, "matched relation accuracy": 0.90, "go
 
 def folder_name(condition: str) -> str:
     return condition.replace(" ", "_")
+
+
+def world_stimulus(stim_path: Path, out: Path) -> Path:
+    """A copy of the stimulus at ``stim_path``, written to the folder ``out``, with the scene and physics its agents
+    lived in (its ground truth's world: each entity's density times its mass scale, the world's damping and
+    friction; ``agents.mismatch.Mismatch.world``), for an ideal observer told the physics. The motion, the truth
+    and the strengths (nominal: the ideal observer's model file scales the pushes) are the stimulus's own."""
+    from dataclasses import replace
+
+    from flatland_ppl.physics.stimulus import save_stimulus
+
+    target = out / stim_path.name
+    if not target.exists():
+        stim = load_stimulus(stim_path)
+        world = stim.ground_truth["generator"]["world"]
+        entities = tuple(replace(e, density=e.density * float(k)) for e, k in zip(stim.scene.entities,
+                                                                                  world["mass_scales"]))
+        params = replace(stim.params, damping=float(world["world_damping"]), friction=float(world["world_friction"]))
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(target.stem + ".tmp.npz")
+        save_stimulus(tmp, replace(stim, scene=replace(stim.scene, entities=entities), params=params))
+        os.replace(tmp, target)
+    return target
 
 
 def judge(stim_path: Path, model_path: Path, cache: Path, workers: int) -> dict:
@@ -153,11 +185,13 @@ def plot(result: dict, path: Path) -> Path:
         for k, model in enumerate(models):
             values = [result["conditions"][c][model][key] for c in conditions]
             ax.bar(x + (k - (len(models) - 1) / 2) * width, values, width, label=model, color=f"C{k}")
+        labelled = set()
         for condition, ideal in result.get("ideal", {}).items():
             for name, m in ideal.items():
                 c = conditions.index(condition)
                 ax.hlines(m[key], c - 0.45, c + 0.45, color="k", ls=":", lw=1.5,
-                          label=name if c == min(conditions.index(d) for d in result["ideal"]) else None)
+                          label="observer told the truth of the condition" if not labelled else None)
+                labelled.add(name)
         ax.set_xticks(x, conditions, rotation=30, ha="right", fontsize=8)
         ax.set_ylim(0, 1 if key != "confident_errors" else max(0.3, ax.get_ylim()[1]))
         ax.set_title(title, fontsize=10)
@@ -194,8 +228,10 @@ def main(args, models: dict[str, Path]):
             for i in range(args.n):
                 target = out / f"stim_{i:05d}.json"
                 if not target.exists():
-                    row = judge(folder / "stimuli" / f"stim_{i:05d}.npz", judges[name], folder / "cache",
-                                args.workers)
+                    stim_path = folder / "stimuli" / f"stim_{i:05d}.npz"
+                    if name not in models and condition in WORLD_TOLD:  # an ideal observer told the physics
+                        stim_path = world_stimulus(stim_path, folder / "stimuli_world")
+                    row = judge(stim_path, judges[name], folder / "cache", args.workers)
                     tmp = target.with_suffix(".tmp")
                     tmp.write_text(json.dumps(row))
                     os.replace(tmp, target)
