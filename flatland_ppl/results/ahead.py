@@ -1,13 +1,13 @@
-"""Output work that need not wait: the plotting and netCDF start-up while the likelihood tables are computed,
-and the viewer's video on a core of its own while the posterior is summarised and written.
+"""Output work that need not wait: the plotting and netCDF start-up while the likelihood tables are computed, and the
+viewer's video on a core of its own while the posterior is summarised and written.
 
-During the tables this process only waits for its workers, so a thread imports ``arviz_plots``, matplotlib and
-the writers' own modules (about 2 s) and pays the first-use costs of the writers the outputs use (matplotlib's fonts and renderer, the
-netCDF engine: about 1.3 s more, on a throwaway figure and file). After the tables, the summary and the outputs
-run on one core; the viewer's video of the stimulus (about 2 s of rendering and encoding) depends on the
-stimulus alone, so a process of its own encodes it on the other core. What they make is what the outputs would
-make themselves (the same function encodes the video); if either fails, the outputs do the work as before, and
-any error is theirs to report.
+During the tables this process only waits for its workers, so a thread imports ``arviz_plots``, matplotlib and the
+writers' own modules (about 2 s) and pays the first-use costs of the writers the outputs use (matplotlib's fonts and
+renderer, the netCDF engine: about 1.3 s more, on a throwaway figure and file). After the tables, the summary and
+the outputs run on one core; the viewer's video of the stimulus (about 2 s of rendering and encoding) depends on the
+stimulus alone, so a process of its own encodes it on the other core. What they make is what the outputs would make
+themselves (the same function encodes the video); if either fails, the outputs do the work as before, and any error
+is theirs to report.
 """
 
 from __future__ import annotations
@@ -33,8 +33,7 @@ def _warm_writers() -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        import flatland_ppl.results.outputs  # noqa: F401 - what the command imports after the tables
-        import flatland_ppl.results.summary  # noqa: F401
+        import flatland_ppl.results.outputs  # noqa: F401 - what the command imports after the tables (and summary)
 
         fig = Figure(figsize=(2, 2))
         FigureCanvasAgg(fig)
@@ -58,8 +57,8 @@ def _encode(path: str) -> bytes:
 
 
 class OutputsAhead:
-    """Warm the writers in a thread now (:meth:`ready` waits for it); :meth:`start_video` encodes the viewer's video in a process
-    of its own, :meth:`video` returns it."""
+    """Warm the writers in a thread now (:meth:`ready` waits for it); :meth:`start_video` encodes the viewer's video
+    in a process of its own, :meth:`video` returns it."""
 
     def __init__(self, stimulus_path: str | Path | None, *, video: bool = True):
         self._path = Path(stimulus_path) if stimulus_path is not None and video else None
