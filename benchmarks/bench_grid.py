@@ -7,7 +7,9 @@ rounds that run every model file once in turn (the ratio is the median over roun
 time into a fresh folder (so the likelihood tables are computed afresh: the same work for both model files),
 and timed as a whole process; then, in this process and on tables computed once, the part that differs is
 timed on its own: enumeration with the model file (the contraction over every noise level included) and the
-summary (the filtered posterior after every step). Target: the default costs at most 1.2 x the paper's.
+summary (the filtered posterior after every step). Target: the default costs at most 1.2 x the paper's wall
+time. The CPU time of each run (the command and its processes) is recorded and compared the same way: the wall
+time of a 10 s run moves by a fifth from one round to the next on a shared machine, its CPU time much less.
 ``--model NAME=PATH`` adds a candidate model file (for example ``benchmarks/models/gspi_robust_known_mass.py``),
 timed the same way and reported with its own ratio to the paper's.
 
@@ -20,6 +22,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -37,22 +40,28 @@ MODELS = {"paper": ROOT / "models" / "gspi.py", "default": ROOT / "models" / "gs
 FLATLAND = Path(sys.executable).with_name("flatland")
 
 
-def whole_run(model: Path, workers: int) -> float:
+def whole_run(model: Path, workers: int) -> tuple[float, float]:
+    """(wall seconds, CPU seconds: user and system of the command and of every process it started and waited for)."""
     with tempfile.TemporaryDirectory() as folder:
+        used = resource.getrusage(resource.RUSAGE_CHILDREN)
         started = time.perf_counter()
         subprocess.run([str(FLATLAND), "infer", str(STIMULUS), "--model", str(model), "--out", folder,
                         "--workers", str(workers), "--quiet"], check=True)
-        return time.perf_counter() - started
+        seconds = time.perf_counter() - started
+        now = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return seconds, (now.ru_utime - used.ru_utime) + (now.ru_stime - used.ru_stime)
 
 
-def whole_runs(models: dict[str, Path], repeat: int, workers: int) -> dict[str, list[float]]:
+def whole_runs(models: dict[str, Path], repeat: int, workers: int) -> tuple[dict[str, list[float]], dict]:
     """``repeat`` rounds, each running every model file once in turn: a slow spell of the machine falls on one
-    round of all of them, not on one model file's runs."""
-    runs = {name: [] for name in models}
+    round of all of them, not on one model file's runs. (wall seconds, CPU seconds) by model file."""
+    runs, cpu = {name: [] for name in models}, {name: [] for name in models}
     for _ in range(repeat):
         for name, model in models.items():
-            runs[name].append(whole_run(model, workers))
-    return runs
+            seconds, used = whole_run(model, workers)
+            runs[name].append(seconds)
+            cpu[name].append(used)
+    return runs, cpu
 
 
 def parts(models: dict, workers: int) -> dict:
@@ -84,13 +93,17 @@ def parts(models: dict, workers: int) -> dict:
 
 
 def main(args, models: dict[str, Path]):
-    runs = whole_runs(models, args.repeat, args.workers)
+    runs, cpu = whole_runs(models, args.repeat, args.workers)
     medians = {name: statistics.median(v) for name, v in runs.items()}
     paired = {name: [a / b for a, b in zip(v, runs["paper"])] for name, v in runs.items() if name != "paper"}
     ratios = {name: statistics.median(v) for name, v in paired.items()}  # the median over rounds of a round's ratio
+    # the CPU time the same way: less sensitive than the wall time to what else the machine runs
+    paired_cpu = {name: [a / b for a, b in zip(v, cpu["paper"])] for name, v in cpu.items() if name != "paper"}
     result = {
         "stimulus": str(STIMULUS.relative_to(ROOT)), "models": {k: str(v.relative_to(ROOT)) for k, v in models.items()},
         "whole_run_seconds": runs, "median_seconds": medians, "paired_ratios": paired, "ratio": ratios["default"],
+        "whole_run_cpu_seconds": cpu, "median_cpu_seconds": {name: statistics.median(v) for name, v in cpu.items()},
+        "paired_cpu_ratios": paired_cpu, "cpu_ratios": {name: statistics.median(v) for name, v in paired_cpu.items()},
         "candidate_ratios": {k: ratios[k] for k in models if k not in MODELS},
         "target_ratio": 1.2, "parts": parts(models, args.workers), "workers": args.workers, "repeat": args.repeat,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",

@@ -334,7 +334,16 @@ def section_grid_speed(r):
         rows.append(f"| {name} (`{path}`) | {p['hypotheses']:,} | {fmt(r['median_seconds'][name], 1)} | "
                     f"{fmt(p['enumeration_seconds'])} | {fmt(p['summary_seconds'])} |")
     rows += ["", f"Ratio default / paper: **{fmt(r['ratio'])}** (target ≤ {r['target_ratio']})" + "".join(
-        f"; {name} / paper: {fmt(v)}" for name, v in r.get("candidate_ratios", {}).items()) + ".", ""]
+        f"; {name} / paper: {fmt(v)}" for name, v in r.get("candidate_ratios", {}).items()) + "."]
+    if "paired_ratios" in r:
+        rows[-1] += " Every round's ratio, default / paper: " + ", ".join(
+            fmt(v) for v in r["paired_ratios"]["default"]) + "."
+    if "cpu_ratios" in r:
+        rows += ["", "CPU time of the command and its processes (user and system, medians): " + ", ".join(
+            f"{name} {fmt(v, 1)} s" for name, v in r["median_cpu_seconds"].items()) + "; ratio default / paper "
+            f"(the median over rounds): **{fmt(r['cpu_ratios']['default'])}**" + "".join(
+            f"; {name} / paper: {fmt(v)}" for name, v in r["cpu_ratios"].items() if name != "default") + "."]
+    rows.append("")
     return rows
 
 

@@ -275,3 +275,23 @@ def test_the_speed_section_gives_the_cpu_time_and_the_wall_time_it_bounds():
     assert ("before 61.0 s; after 14.0 s with a warm compilation cache and 16.0 s with a cold one. On 2 cores the "
             "command's wall time cannot fall below its CPU time divided by 2: **7.0 s** after") in rows
     assert "CPU time" not in "\n".join(report.section_speed(_speed_result(3)))  # results saved before it was measured
+
+
+def _grid_result(**extra):
+    part = {"hypotheses": 8100, "enumeration_seconds": 1.0, "summary_seconds": 0.1}
+    return {"command": "benchmarks/bench_grid.py --workers 2 --repeat 3", "machine": "x86_64, 2 cores",
+            "stimulus": "docs/demo/stimulus.npz", "repeat": 3, "models": {"paper": "models/gspi.py",
+                                                                           "default": "models/gspi_robust.py"},
+            "parts": {"paper": part, "default": {**part, "hypotheses": 518400}},
+            "median_seconds": {"paper": 10.0, "default": 11.0}, "paired_ratios": {"default": [1.1, 0.9, 1.3]},
+            "ratio": 1.1, "target_ratio": 1.2, **extra}
+
+
+def test_the_grid_cost_section_gives_every_rounds_ratio_and_the_cpu_time_ratio():
+    rows = "\n".join(report.section_grid_speed(_grid_result(
+        median_cpu_seconds={"paper": 20.0, "default": 23.0}, cpu_ratios={"default": 1.15})))
+    assert "Ratio default / paper: **1.10** (target ≤ 1.2). Every round's ratio, default / paper: 1.10, 0.90, 1.30." \
+        in rows
+    assert ("CPU time of the command and its processes (user and system, medians): paper 20.0 s, default 23.0 s; "
+            "ratio default / paper (the median over rounds): **1.15**.") in rows
+    assert "CPU time" not in "\n".join(report.section_grid_speed(_grid_result()))  # results saved before it
