@@ -10,6 +10,9 @@ subprocess whose ``PYTHONPATH`` points at the tree, with the same virtual enviro
 - online SMC with pruning off (1,000 particles, the default planner), decision steps per second of wall time
   from the first frame read to the last posterior, against the video's 10;
 - the generator: seconds per 10 s stimulus (``generate_one``, the default settings), two stimuli;
+- ``flatland infer`` on the demo run three times over in one Python process (after only, warm compilation cache;
+  ``flatland_ppl.cli.main``, as a notebook or a resident process calls it; a new output folder each time, so the
+  tables are computed afresh each time): what a process that stays up between runs leaves of the 5 s;
 - a profile of the new tables (after only): decision steps simulated, and the share of the tables' time that
   pymunk's stepping accounts for at its measured rate.
 
@@ -148,6 +151,30 @@ print(json.dumps({"steps": len(steps), "seconds": seconds, "seconds_per_step": s
 """
 
 
+RESIDENT = """
+import json, resource, tempfile, time
+from pathlib import Path
+import flatland_ppl.cli as cli
+
+def cpu():
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+if __name__ == "__main__":
+    out = Path(tempfile.mkdtemp(prefix="flatland_resident_"))
+    walls, cpus = [], []
+    for k in range({runs}):
+        used, started = cpu(), time.perf_counter()
+        status = cli.main(["infer", {demo!r}, "--out", str(out / f"run{{k}}"), "--workers", "{workers}", "--quiet"])
+        walls.append(time.perf_counter() - started)
+        cpus.append(cpu() - used)
+        if status:
+            raise SystemExit(f"flatland infer exited with status {{status}}")
+    print(json.dumps({{"seconds": walls, "cpu_seconds": cpus}}))
+"""
+RESIDENT_RUNS = 3
+
+
 def main(argv=None):
     sys.path.insert(0, str(HERE))
     from results_io import PACKAGE, compile_bytecode, head_commit, save_result, worktree
@@ -170,6 +197,7 @@ def main(argv=None):
     infer_cpu = {name: [] for name in infer}
     smc = {"before": [], "after": []}
     generator = {"before": [], "after": []}
+    resident = []
     for k in range(args.rounds):
         print(f"round {k + 1} of {args.rounds}: flatland infer ...", flush=True)
         cache = tempfile.mkdtemp(prefix="flatland_jax_cache_")  # cold for this round's first run after the change
@@ -180,6 +208,10 @@ def main(argv=None):
             infer_cpu[name].append(cpu)
         print({name: round(v[-1], 2) for name, v in infer.items()}, "CPU seconds",
               {name: round(v[-1], 2) for name, v in infer_cpu.items()}, flush=True)
+        print(f"round {k + 1} of {args.rounds}: flatland infer {RESIDENT_RUNS} times in one process ...", flush=True)
+        resident.append(run(after, RESIDENT.format(runs=RESIDENT_RUNS, demo=str(DEMO), workers=args.workers),
+                            env={"FLATLAND_COMPILE_CACHE": cache}))
+        print({"seconds": [round(v, 2) for v in resident[-1]["seconds"]]}, flush=True)
         print(f"round {k + 1} of {args.rounds}: online SMC, pruning off ...", flush=True)
         for name, tree in (("before", before), ("after", after)):
             smc[name].append(run(tree, SMC.format(workers=args.workers)))
@@ -195,6 +227,10 @@ def main(argv=None):
     result["smc_no_pruning"] = {name: sorted(v, key=lambda x: x["steps_per_second"])[(len(v) - 1) // 2]
                                 for name, v in smc.items()}  # the median run (the lower one of an even count)
     result["smc_rounds"] = {name: [x["steps_per_second"] for x in v] for name, v in smc.items()}
+    result["resident_rounds"] = resident
+    result["resident_seconds"] = [statistics.median(r["seconds"][k] for r in resident) for k in range(RESIDENT_RUNS)]
+    result["resident_cpu_seconds"] = [statistics.median(r["cpu_seconds"][k] for r in resident)
+                                      for k in range(RESIDENT_RUNS)]
     result["generator_seconds"] = {name: [s for r in v for s in r] for name, v in generator.items()}
     print("profile of the tables ...", flush=True)
     result["tables_profile"] = run(after, PROFILE)

@@ -421,6 +421,50 @@ def section_robustness(r):
     return rows
 
 
+def section_robustness_seeds(r):
+    if not r:
+        return []
+    seeds = r["seeds"]
+    n_seeds = len(seeds)
+    rows = ["## Which of issue #12's targets any observer meets: the default against observers told the truth, "
+            "over seeds (issue #12)", "",
+            f"`{r['command']}` on {r['machine']}: the conditions of `benchmarks/robustness.py`, {r['n']} stimuli per "
+            f"condition and seed, on seeds {', '.join(map(str, r['seed_list']))} (each chose no setting), judged by "
+            "the default model file and, where a condition has one, by the observer told the truth of its departure "
+            "(noisy agents: told the agents' noise; physics: told the world's physics; all: told both). A target "
+            "that the told observer misses on a seed is one no observer reaches there: the motion does not show "
+            "enough. Both are scored against the default's accuracy on that seed's matched stimuli. Figure: "
+            "[docs/results/robustness_seeds.png](../docs/results/robustness_seeds.png).", "",
+            "| seed | condition | goal acc: default | told | relation acc: default | told | strength acc: default "
+            "| told | confident errors: default | told |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for seed, s in seeds.items():
+        for condition, d in s["conditions"].items():
+            t = s["told"].get(condition)
+
+            def told(key, digits=2):
+                return fmt(t[key], digits) if t else "—"
+
+            rows.append(f"| {seed} | {condition} | {fmt(d['goal_accuracy'])} | {told('goal_accuracy')} | "
+                        f"{fmt(d['relation_accuracy'])} | {told('relation_accuracy')} | "
+                        f"{fmt(d['strength_accuracy'])} | {told('strength_accuracy')} | "
+                        f"{fmt(d['confident_errors'], 3)} | {told('confident_errors', 3)} |")
+    rows += ["", f"Each target: on how many of the {n_seeds} seeds the default meets it, and the best observer (told "
+             "the truth where the condition has one, else the default itself); the values per seed in the order "
+             "above.", "", "| target | default: seeds met | values | best observer | seeds met | values |",
+             "|---|---|---|---|---|---|"]
+    for t in r["targets"]:
+        rows.append(f"| {t['check']} | {t['default_met']} of {n_seeds} | "
+                    f"{', '.join(fmt(v, 3) for v in t['default_values'])} | {t['observer']} | "
+                    f"{t['told_met']} of {n_seeds} | {', '.join(fmt(v, 3) for v in t['told_values'])} |")
+    met_default = sum(t["default_met"] == n_seeds for t in r["targets"])
+    met_told = sum(t["told_met"] == n_seeds for t in r["targets"])
+    unreachable = [t["check"] for t in r["targets"] if t["told_met"] < n_seeds]
+    rows += ["", f"Met on every seed: by the default {met_default} of {len(r['targets'])} targets; by the best "
+             f"observer {met_told} of {len(r['targets'])}."
+             + (f" Missed on some seed even by the best observer: {'; '.join(unreachable)}." if unreachable else ""), ""]
+    return rows
+
+
 JUDGE_NAMES = {"gspi": "GSPI", "cue1": "Cue-1", "cue2": "Cue-2", "cue3": "Cue-3"}
 
 
@@ -576,6 +620,15 @@ def section_speed(r):
                  f"and {cpu['after_cold_compile_cache']:.1f} s with a cold one. On {cores} cores the command's wall "
                  f"time cannot fall below its CPU time divided by {cores}: "
                  f"**{cpu['after_warm_compile_cache'] / cores:.1f} s** after, against the target of 5 s.", ""]
+    if "resident_seconds" in r:  # results from before this was measured have none
+        walls, cpus = r["resident_seconds"], r["resident_cpu_seconds"]
+        rows += [f"The same command run {len(walls)} times over in one Python process (`flatland_ppl.cli.main`, as a "
+                 "notebook or a process that stays up between runs calls it; a new output folder each time, so the "
+                 "tables are computed afresh; warm compilation cache; medians over the rounds): "
+                 + ", ".join(f"run {k + 1} {w:.1f} s ({c:.1f} CPU-s)" for k, (w, c) in enumerate(zip(walls, cpus)))
+                 + f". From the second run on, the imports, JAX's tracing and the writers' first use are behind it: "
+                 f"**{walls[-1]:.1f} s** against the target of 5 s. Every round's runs: "
+                 + "; ".join(", ".join(f"{v:.1f} s" for v in x["seconds"]) for x in r["resident_rounds"]) + ".", ""]
     rows += [
             f"Profile of the new tables (one process, {prof['steps']} decision steps of the demo after the first): "
             f"{prof['seconds_per_step'] * 1000:.0f} ms per step; the searches simulated "
@@ -663,6 +716,7 @@ SECTIONS = [  # (results file, the section written from it), in the order of RES
     ("gspi_speed", section_gspi_speed), ("accuracy", section_accuracy), ("smc_speed", section_smc_speed),
     ("smc_speed_paper", section_smc_speed), ("pruning", section_pruning), ("continuous_speed", section_continuous),
     ("paper_comparison", section_paper), ("calibration", section_calibration), ("robustness", section_robustness),
+    ("robustness_seeds", section_robustness_seeds),
     ("grid_speed", section_grid_speed), ("calibration_robust", section_calibration),
     ("scene_families", section_scene_families), ("fuzz", section_fuzz), ("defects", section_defects),
     ("kill_resume", section_kill_resume), ("speed", section_speed), ("known_bugs", section_known_bugs), ("experiment_selection", section_experiment_selection), ("mutation", section_mutation),

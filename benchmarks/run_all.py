@@ -38,6 +38,7 @@ BENCHMARKS = {  # results file -> the command (a script in benchmarks/ and its a
     "robustness": ["robustness.py", "--n", "30", "--seed", "2027", "--model",
                    "mixture=benchmarks/models/gspi_robust_mixture.py", "--model",
                    "known_mass=benchmarks/models/gspi_robust_known_mass.py"],
+    "robustness_seeds": ["robustness_seeds.py", "--n", "30", "--seeds", "2027", "5151", "6262"],
     "grid_speed": ["bench_grid.py", "--repeat", "5", "--model", "known_mass=benchmarks/models/gspi_robust_known_mass.py"],
     "calibration_robust": ["calibration.py", "--n", "100", "--model", "models/gspi_robust.py", "--issue", "issue #12",
                            "--results-dir", "benchmarks/work/calibration_robust", "--figure",

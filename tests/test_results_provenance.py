@@ -277,6 +277,19 @@ def test_the_speed_section_gives_the_cpu_time_and_the_wall_time_it_bounds():
     assert "CPU time" not in "\n".join(report.section_speed(_speed_result(3)))  # results saved before it was measured
 
 
+def test_the_speed_section_gives_the_runs_of_one_resident_process_by_their_medians():
+    r = _speed_result(3)
+    r.update(resident_rounds=[{"seconds": [12.0, 8.0, 6.0], "cpu_seconds": [22.0, 15.0, 11.0]},
+                              {"seconds": [13.0, 7.0, 5.5], "cpu_seconds": [23.0, 14.0, 10.0]},
+                              {"seconds": [11.0, 9.0, 7.0], "cpu_seconds": [21.0, 16.0, 12.0]}],
+             resident_seconds=[12.0, 8.0, 6.0], resident_cpu_seconds=[22.0, 15.0, 11.0])
+    rows = "\n".join(report.section_speed(r))
+    assert "run 1 12.0 s (22.0 CPU-s), run 2 8.0 s (15.0 CPU-s), run 3 6.0 s (11.0 CPU-s)" in rows
+    assert "**6.0 s** against the target of 5 s" in rows
+    assert "12.0 s, 8.0 s, 6.0 s; 13.0 s, 7.0 s, 5.5 s; 11.0 s, 9.0 s, 7.0 s." in rows
+    assert "one Python process" not in "\n".join(report.section_speed(_speed_result(3)))  # saved before it was measured
+
+
 def _grid_result(**extra):
     part = {"hypotheses": 8100, "enumeration_seconds": 1.0, "summary_seconds": 0.1}
     return {"command": "benchmarks/bench_grid.py --workers 2 --repeat 3", "machine": "x86_64, 2 cores",
