@@ -448,6 +448,17 @@ def section_robustness_seeds(r):
                         f"{fmt(d['relation_accuracy'])} | {told('relation_accuracy')} | "
                         f"{fmt(d['strength_accuracy'])} | {told('strength_accuracy')} | "
                         f"{fmt(d['confident_errors'], 3)} | {told('confident_errors', 3)} |")
+    conditions = list(next(iter(seeds.values()))["conditions"])
+    rows += ["", f"Pooled over the {n_seeds} seeds ({n_seeds * r['n']} stimuli per condition; the mean of the seeds' "
+             "accuracies):", "", "| condition | goal acc: default | told | relation acc: default | told | "
+             "strength acc: default | told |", "|---|---|---|---|---|---|---|"]
+    for condition in conditions:
+        def pooled(key, told=False):
+            values = [(s["told"][condition] if told else s["conditions"][condition])[key] for s in seeds.values()
+                      if not told or condition in s["told"]]
+            return fmt(sum(values) / len(values)) if values else "—"
+        rows.append(f"| {condition} | " + " | ".join(f"{pooled(key)} | {pooled(key, True)}" for key in
+                    ("goal_accuracy", "relation_accuracy", "strength_accuracy")) + " |")
     rows += ["", f"Each target: on how many of the {n_seeds} seeds the default meets it, and the best observer (told "
              "the truth where the condition has one, else the default itself); the values per seed in the order "
              "above.", "", "| target | default: seeds met | values | best observer | seeds met | values |",

@@ -64,3 +64,5 @@ def test_each_target_counts_the_seeds_that_meet_it_and_the_report_names_what_no_
     assert "| physics: goal accuracy within .10 of matched | 0 of 2 | 0.800, 0.800 | told the physics | 1 of 2 |" in text
     assert "Missed on some seed even by the best observer: physics: goal accuracy within .10 of matched." in text
     assert "| 2 | physics | 0.80 | 0.80 |" in text
+    assert "| physics | 0.80 | 0.85 | 0.80 | 0.80 | 1.00 | 1.00 |" in text  # pooled: the told goal (.90 + .80) / 2
+    assert "| matched | 0.95 | — |" in text
