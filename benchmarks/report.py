@@ -469,10 +469,14 @@ def section_robustness_seeds(r):
                     f"{t['told_met']} of {n_seeds} | {', '.join(fmt(v, 3) for v in t['told_values'])} |")
     met_default = sum(t["default_met"] == n_seeds for t in r["targets"])
     met_told = sum(t["told_met"] == n_seeds for t in r["targets"])
-    unreachable = [t["check"] for t in r["targets"] if t["told_met"] < n_seeds]
+    unreachable = [t["check"] for t in r["targets"] if t["told_met"] < n_seeds and t["observer"] != "default"]
+    untold = [t["check"] for t in r["targets"] if t["told_met"] < n_seeds and t["observer"] == "default"]
     rows += ["", f"Met on every seed: by the default {met_default} of {len(r['targets'])} targets; by the best "
              f"observer {met_told} of {len(r['targets'])}."
-             + (f" Missed on some seed even by the best observer: {'; '.join(unreachable)}." if unreachable else ""), ""]
+             + (f" Missed on some seed by the observer told the truth, so by any observer there: "
+                f"{'; '.join(unreachable)}." if unreachable else "")
+             + (f" Missed on some seed by the default, in a condition without a told observer (what another "
+                f"observer could reach there is not measured): {'; '.join(untold)}." if untold else ""), ""]
     return rows
 
 

@@ -75,9 +75,20 @@ def summarise_targets(seeds: dict) -> list[dict]:
     return out
 
 
+def bar(seed_result: dict, condition: str, key: str) -> float:
+    """Issue #12's bar for a condition's goal or relation accuracy on one seed: matched .85 (goals) and .90
+    (relation); otherwise the seed's matched goal accuracy - .10, and relation .75."""
+    targets = robustness.TARGETS
+    if condition == "matched":
+        return targets["matched goal accuracy" if key == "goal_accuracy" else "matched relation accuracy"]
+    if key == "goal_accuracy":
+        return seed_result["conditions"]["matched"][key] - targets["goal accuracy below matched"]
+    return targets["relation accuracy"]
+
+
 def plot(result: dict, path: Path) -> Path:
     """Goal and relation accuracy per condition and seed: the default (filled) against the told observer (open),
-    with the issue's bar for each condition (goal: the seed's matched accuracy - .10; relation: .75)."""
+    with the issue's bar for each condition (``bar``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -98,10 +109,7 @@ def plot(result: dict, path: Path) -> Path:
                             label=f"seed {seed}: told the truth" if condition == "noisy agents" else None)
                     ax.vlines(c + dx, min(default, s["told"][condition][key]),
                               max(default, s["told"][condition][key]), color=colour, lw=0.8)
-                if condition != "matched":
-                    bar = (s["conditions"]["matched"][key] - robustness.TARGETS["goal accuracy below matched"]
-                           if key == "goal_accuracy" else robustness.TARGETS["relation accuracy"])
-                    ax.hlines(bar, c + dx - 0.08, c + dx + 0.08, color=colour, lw=2)
+                ax.hlines(bar(s, condition, key), c + dx - 0.08, c + dx + 0.08, color=colour, lw=2)
         ax.set_xticks(range(len(conditions)), conditions, rotation=25, ha="right", fontsize=8)
         lowest = min(min(s["conditions"][c][key] for c in conditions) for s in seeds.values())
         lowest = min([lowest, *(t[key] for s in seeds.values() for t in s["told"].values())])

@@ -62,7 +62,32 @@ def test_each_target_counts_the_seeds_that_meet_it_and_the_report_names_what_no_
         {"seeds": seeds, "targets": list(targets.values()), "n": 3, "seed_list": [1, 2], "machine": "m",
          "command": "c"}))
     assert "| physics: goal accuracy within .10 of matched | 0 of 2 | 0.800, 0.800 | told the physics | 1 of 2 |" in text
-    assert "Missed on some seed even by the best observer: physics: goal accuracy within .10 of matched." in text
+    assert ("Missed on some seed by the observer told the truth, so by any observer there: physics: goal accuracy "
+            "within .10 of matched.") in text
+    assert "without a told observer" not in text  # the matched targets are met on both seeds
     assert "| 2 | physics | 0.80 | 0.80 |" in text
     assert "| physics | 0.80 | 0.85 | 0.80 | 0.80 | 1.00 | 1.00 |" in text  # pooled: the told goal (.90 + .80) / 2
     assert "| matched | 0.95 | — |" in text
+
+
+def test_the_bar_drawn_for_each_condition_is_the_issues():
+    seed = {"conditions": {"matched": measured(0.93, 0.95)}}
+    assert robustness_seeds.bar(seed, "matched", "goal_accuracy") == 0.85
+    assert robustness_seeds.bar(seed, "matched", "relation_accuracy") == 0.90
+    assert robustness_seeds.bar(seed, "physics", "goal_accuracy") == pytest.approx(0.83)
+    assert robustness_seeds.bar(seed, "physics", "relation_accuracy") == 0.75
+
+
+def test_a_target_missed_where_no_observer_is_told_is_not_called_out_of_reach():
+    result = robustness_result(0.80, (0.75, 0.80), (0.75, 0.80), (0.80, 0.80), (0.80, 0.80))
+    seed = {"conditions": {c: m["default"] for c, m in result["conditions"].items()},
+            "told": {c: {"observer": name, **m} for c, d in result["ideal"].items() for name, m in d.items()},
+            "checks": robustness_seeds.robustness.checks(result["conditions"]),
+            "checks_told": robustness_seeds.told_checks(result)}
+    seeds = {"1": seed}
+    text = "\n".join(report.section_robustness_seeds(
+        {"seeds": seeds, "targets": robustness_seeds.summarise_targets(seeds), "n": 3, "seed_list": [1],
+         "machine": "m", "command": "c"}))
+    assert ("Missed on some seed by the default, in a condition without a told observer (what another observer "
+            "could reach there is not measured): matched: goal accuracy >= .85.") in text
+    assert "so by any observer there" not in text
